@@ -1,0 +1,91 @@
+"""2D spot walks in a box with reflecting side walls and bottom and an absorbing top.
+
+Spots are independent: each is walked from injection to exit. Every step is credited at
+the midpoint of its path (physics notes §3): one unit of time to the occupancy, and the
+displacement ΔR to the flux. Crediting both at the same point makes them obey
+J = m ρ − ∇·(D ρ) exactly for Gaussian steps (docs/physics.md, "Midpoint rule"); occupancy
+binned at the start of the step would be the density smeared by half a step, off by O(L).
+For a step reflected by a wall the path is the broken line: it is credited at the folded
+midpoint of the straight (unreflected) path, with each reflected component of ΔR flipped
+(the direction of motion there). A step whose midpoint lies beyond the absorbing top is not
+credited.
+"""
+import numpy as np
+
+from .jit import kernel
+from .steps import drift_direction, seed_rule_step
+
+
+@kernel
+def reflect_into(y, lo, hi):
+    """Fold ``y`` into [lo, hi] by mirror reflections; returns (folded y, ±1 parity)."""
+    width = hi - lo
+    t = (y - lo) % (2.0 * width)
+    if t <= width:
+        return lo + t, 1.0
+    return lo + 2.0 * width - t, -1.0
+
+
+@kernel
+def bin_index(y, origin, spacing, n):
+    """Index of the bin holding ``y``; points on or past the last edge go to the end bins."""
+    k = int(np.floor((y - origin) / spacing))
+    if k < 0:
+        return 0
+    if k >= n:
+        return n - 1
+    return k
+
+
+@kernel
+def walk_box_seed_rule(rng, n_spots, step,
+                       x_left, x_right, z_bottom, z_top, inject_lo, inject_hi,
+                       field, field_x0, field_z0, field_hx, field_hz,
+                       bins_x0, bins_z0, bins_hx, bins_hz,
+                       occupancy, flux_x, flux_z, max_steps):
+    """Walk ``n_spots`` spots with the seed rule ΔR = L (d̂(x) + ξ).
+
+    Spots start at z_bottom, uniform on [inject_lo, inject_hi], and leave when they reach
+    z_top. ``occupancy``, ``flux_x``, ``flux_z`` (shape (nx, nz), regular bins from
+    (bins_x0, bins_z0) with spacings (bins_hx, bins_hz)) are added to. A spot still inside
+    after ``max_steps`` steps is stopped and counted as stuck.
+
+    Returns (spots exited, spots stuck, steps taken).
+    """
+    nx = occupancy.shape[0]
+    nz = occupancy.shape[1]
+    exited = 0
+    stuck = 0
+    steps = 0
+    for _ in range(n_spots):
+        x = inject_lo + (inject_hi - inject_lo) * rng.random()
+        z = z_bottom
+        n = 0
+        while True:
+            if n == max_steps:
+                stuck += 1
+                break
+            dx, dz = drift_direction(field, field_x0, field_z0, field_hx, field_hz, x, z)
+            sx, sz = seed_rule_step(dx, dz, step, rng.standard_normal(), rng.standard_normal())
+            n += 1
+            mx, px = reflect_into(x + 0.5 * sx, x_left, x_right)
+            mz = z + 0.5 * sz
+            pz = 1.0
+            if mz < z_bottom:
+                mz = 2.0 * z_bottom - mz
+                pz = -1.0
+            if mz < z_top:
+                ix = bin_index(mx, bins_x0, bins_hx, nx)
+                iz = bin_index(mz, bins_z0, bins_hz, nz)
+                occupancy[ix, iz] += 1.0
+                flux_x[ix, iz] += px * sx
+                flux_z[ix, iz] += pz * sz
+            x, _ = reflect_into(x + sx, x_left, x_right)
+            z = z + sz
+            if z < z_bottom:
+                z = 2.0 * z_bottom - z
+            if z >= z_top:
+                exited += 1
+                break
+        steps += n
+    return exited, stuck, steps

@@ -1,0 +1,114 @@
+"""Continuum limit of the spot walks: the steady Fokker-Planck equation (physics notes Eq. 2)
+
+    0 = −∇·J + S,   J = ρ m − ∇·(D ρ),   D = C / 2      (lengths in d, time in steps)
+
+on a box, by finite volumes with central fluxes on a grid that refines the bins, and the
+kinematic model as an analytic reference. m and C come from the same step-distribution
+functions the Monte Carlo kernels draw from. Grain velocity is u = −J.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.special import ndtr
+
+from .grid import Grid
+
+
+@dataclass(frozen=True)
+class ContinuumSolution:
+    """ρ and J at the cell centres of ``grid``."""
+    grid: Grid
+    density: np.ndarray
+    flux_x: np.ndarray
+    flux_z: np.ndarray
+
+
+def solve_box_fokker_planck(grid: Grid, moments: np.ndarray, bottom_source: np.ndarray) -> ContinuumSolution:
+    """Steady state in a box: no flux through the side walls and the bottom except the
+    prescribed ``bottom_source`` (spots per step entering through each bottom cell face),
+    absorbing (ρ = 0) top.
+
+    ``moments[ix, iz]`` = (m_x, m_z, C_xx, C_xz, C_zz) of the step at each cell centre.
+    The cross term C_xz is not discretised and must vanish (true of the seed rule).
+    """
+    nx, nz = grid.shape
+    hx, hz = grid.hx, grid.hz
+    if np.any(moments[..., 3] != 0.0):
+        raise NotImplementedError("solve_box_fokker_planck: off-diagonal step covariance")
+    mx, mz = moments[..., 0], moments[..., 1]
+    dxx, dzz = 0.5 * moments[..., 2], 0.5 * moments[..., 4]
+    index = np.arange(nx * nz).reshape(nx, nz)
+    rows, cols, vals = [], [], []
+
+    def couple(p, e, coef_p, coef_e, area):
+        # flux F = coef_p ρ_p + coef_e ρ_e leaves p and enters e
+        for r, c, v in ((p, p, coef_p), (p, e, coef_e), (e, p, -coef_p), (e, e, -coef_e)):
+            rows.append(r.ravel())
+            cols.append(c.ravel())
+            vals.append((v * area).ravel())
+
+    m_face = 0.5 * (mx[:-1, :] + mx[1:, :])
+    couple(index[:-1, :], index[1:, :], 0.5 * m_face + dxx[:-1, :] / hx,
+           0.5 * m_face - dxx[1:, :] / hx, hz)
+    m_face = 0.5 * (mz[:, :-1] + mz[:, 1:])
+    couple(index[:, :-1], index[:, 1:], 0.5 * m_face + dzz[:, :-1] / hz,
+           0.5 * m_face - dzz[:, 1:] / hz, hx)
+    # absorbing top: ρ = 0 on the face, so the outflow is the diffusive flux 2 D ρ / hz
+    top = index[:, -1]
+    rows.append(top)
+    cols.append(top)
+    vals.append(2.0 * dzz[:, -1] / hz * hx)
+
+    a = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(nx * nz, nx * nz))
+    b = np.zeros(nx * nz)
+    b[index[:, 0]] = bottom_source
+    rho = spla.spsolve(a, b).reshape(nx, nz)
+
+    fx = np.zeros((nx + 1, nz))
+    m_face = 0.5 * (mx[:-1, :] + mx[1:, :])
+    fx[1:-1, :] = m_face * 0.5 * (rho[:-1, :] + rho[1:, :]) - (dxx[1:, :] * rho[1:, :] - dxx[:-1, :] * rho[:-1, :]) / hx
+    fz = np.zeros((nx, nz + 1))
+    m_face = 0.5 * (mz[:, :-1] + mz[:, 1:])
+    fz[:, 1:-1] = m_face * 0.5 * (rho[:, :-1] + rho[:, 1:]) - (dzz[:, 1:] * rho[:, 1:] - dzz[:, :-1] * rho[:, :-1]) / hz
+    fz[:, 0] = bottom_source / hx
+    fz[:, -1] = 2.0 * dzz[:, -1] * rho[:, -1] / hz
+    return ContinuumSolution(grid, rho, 0.5 * (fx[:-1] + fx[1:]), 0.5 * (fz[:, :-1] + fz[:, 1:]))
+
+
+def automatic_refinement(grid: Grid, step: float, max_cells: int = 100_000) -> int:
+    """Refinement of the bins for the solver: cells no wider than L/4 (cell Péclet number
+    |m| h / D ≤ 1/2, where central fluxes are accurate), within ``max_cells``."""
+    factor = max(1, math.ceil(max(grid.hx, grid.hz) / (step / 4.0) - 1e-9))
+    while factor > 1 and grid.nx * grid.nz * factor * factor > max_cells:
+        factor -= 1
+    return factor
+
+
+def segment_overlap(edges: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """Length of [lo, hi] inside each interval [edges[k], edges[k+1]]."""
+    return np.clip(np.minimum(edges[1:], hi) - np.maximum(edges[:-1], lo), 0.0, None)
+
+
+def kinematic_velocity_z(x, z, orifice_lo, orifice_hi, diffusion_length, discharge,
+                         x_left, x_right, images: int = 6):
+    """Kinematic model: ∂u_z/∂z = b ∂²u_z/∂x², u_z(x, 0) = −discharge/width on the orifice.
+
+    A Gaussian of variance 2 b z convolved with the orifice, with mirror images in the side
+    walls (no flux through them). Arrays ``x``, ``z`` broadcast; z > 0.
+    """
+    x = np.asarray(x, dtype=float)
+    s = np.sqrt(2.0 * diffusion_length * np.asarray(z, dtype=float))
+    period = 2.0 * (x_right - x_left)
+    total = np.zeros(np.broadcast(x, s).shape)
+    for k in range(-images, images + 1):
+        for lo, hi in ((orifice_lo, orifice_hi),
+                       (2 * x_right - orifice_hi, 2 * x_right - orifice_lo)):
+            lo_k, hi_k = lo + k * period, hi + k * period
+            total += ndtr((x - lo_k) / s) - ndtr((x - hi_k) / s)
+    return -discharge / (orifice_hi - orifice_lo) * total

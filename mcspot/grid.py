@@ -1,0 +1,66 @@
+"""Regular 2D bin grids shared by the Monte Carlo estimators and the continuum solver."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Regular bins on [x_lo, x_hi] × [z_lo, z_hi]; fields are indexed [ix, iz]."""
+    x_lo: float
+    x_hi: float
+    z_lo: float
+    z_hi: float
+    nx: int
+    nz: int
+
+    @classmethod
+    def covering(cls, x_lo, x_hi, z_lo, z_hi, spacing) -> "Grid":
+        """Bins no wider than ``spacing`` that tile the box exactly."""
+        nx = max(1, math.ceil((x_hi - x_lo) / spacing - 1e-9))
+        nz = max(1, math.ceil((z_hi - z_lo) / spacing - 1e-9))
+        return cls(float(x_lo), float(x_hi), float(z_lo), float(z_hi), nx, nz)
+
+    @property
+    def hx(self) -> float:
+        return (self.x_hi - self.x_lo) / self.nx
+
+    @property
+    def hz(self) -> float:
+        return (self.z_hi - self.z_lo) / self.nz
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.nx, self.nz)
+
+    @property
+    def x_edges(self) -> np.ndarray:
+        return np.linspace(self.x_lo, self.x_hi, self.nx + 1)
+
+    @property
+    def z_edges(self) -> np.ndarray:
+        return np.linspace(self.z_lo, self.z_hi, self.nz + 1)
+
+    @property
+    def x(self) -> np.ndarray:
+        e = self.x_edges
+        return 0.5 * (e[1:] + e[:-1])
+
+    @property
+    def z(self) -> np.ndarray:
+        e = self.z_edges
+        return 0.5 * (e[1:] + e[:-1])
+
+    @property
+    def bin_area(self) -> float:
+        return self.hx * self.hz
+
+    def refined(self, factor: int) -> "Grid":
+        return Grid(self.x_lo, self.x_hi, self.z_lo, self.z_hi, self.nx * factor, self.nz * factor)
+
+    def coarsen(self, fine: np.ndarray, factor: int) -> np.ndarray:
+        """Average a field on ``self.refined(factor)`` over each of this grid's bins."""
+        return fine.reshape(self.nx, factor, self.nz, factor).mean(axis=(1, 3))

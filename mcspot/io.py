@@ -1,0 +1,194 @@
+"""HDF5 result files: self-describing, written to a temporary name and renamed when complete.
+
+Layout (schema 1)::
+
+    /                       attrs: program, mcspot_version, schema_version, config_json,
+                            seed, realizations, realizations_requested, complete, created
+    /grid/x, /grid/z        bin centres (dimension scales), with x_edges, z_edges beside them
+    /fields/<name>/mean     ensemble mean per bin, dims (x, z)
+    /fields/<name>/sem      standard error of the mean
+    /fields/<name>/count    realizations per bin
+    /fields/<name>/m2       sum of squared deviations (for exact merging)
+    /counts/visits          spot-step midpoints credited to each bin, all realizations
+    /continuum/<name>       continuum prediction on the same grid
+    /continuum/source_offset/<name>   its response to an effective source offset δ (per step)
+    /run                    spawn_keys, steps per realization; attrs: spot and step counts, times
+"""
+from __future__ import annotations
+
+import datetime
+import json
+import os
+from dataclasses import dataclass
+
+import h5py
+import numpy as np
+
+from . import SCHEMA_VERSION, __version__
+from .config import Config, ConfigError, from_dict
+from .grid import Grid
+from .stats import RunningStats
+
+PROGRAM = "mcspot"
+
+
+class ResultFileError(Exception):
+    """A result file that is missing, unreadable, damaged, or not an mcspot file."""
+
+
+@dataclass
+class FieldStats:
+    mean: np.ndarray
+    sem: np.ndarray
+    count: np.ndarray
+    m2: np.ndarray
+    units: str
+    description: str
+
+
+@dataclass
+class ResultFile:
+    path: str
+    config: Config
+    grid: Grid
+    fields: dict[str, FieldStats]
+    continuum: dict[str, np.ndarray]
+    continuum_attrs: dict
+    source_offset_response: dict[str, np.ndarray]
+    visits: np.ndarray
+    run: dict
+    attrs: dict
+
+
+def _attach(dataset, grid_group):
+    dataset.dims[0].attach_scale(grid_group["x"])
+    dataset.dims[1].attach_scale(grid_group["z"])
+    dataset.dims[0].label = "x"
+    dataset.dims[1].label = "z"
+
+
+def write_result(path, cfg: Config, grid: Grid, stats: dict[str, RunningStats],
+                 field_meta: dict[str, tuple[str, str]], visits: np.ndarray,
+                 continuum: dict[str, np.ndarray], continuum_attrs: dict,
+                 source_offset_response: dict[str, np.ndarray], run_attrs: dict, spawn_keys: np.ndarray, steps_per_realization,
+                 complete: bool) -> None:
+    """Write a result file atomically: into ``path.tmp-PID``, then renamed to ``path``."""
+    path = os.fspath(path)
+    directory = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(directory):
+        raise ResultFileError(f"{path}: cannot write, folder {directory!r} does not exist")
+    tmp = f"{path}.tmp-{os.getpid()}"
+    try:
+        with h5py.File(tmp, "w") as f:
+            f.attrs["program"] = PROGRAM
+            f.attrs["mcspot_version"] = __version__
+            f.attrs["schema_version"] = SCHEMA_VERSION
+            f.attrs["config_json"] = cfg.to_json()
+            f.attrs["seed"] = cfg.run.seed
+            f.attrs["realizations"] = next(iter(stats.values())).count
+            f.attrs["realizations_requested"] = cfg.run.realizations
+            f.attrs["complete"] = bool(complete)
+            f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
+            f.attrs["length_unit"] = "grain diameter d"
+            f.attrs["time_unit"] = "spot step"
+            g = f.create_group("grid")
+            for axis, centres, edges in (("x", grid.x, grid.x_edges), ("z", grid.z, grid.z_edges)):
+                d = g.create_dataset(axis, data=centres)
+                d.make_scale(axis)
+                d.attrs["units"] = "d"
+                d.attrs["description"] = f"bin centres along {axis}"
+                e = g.create_dataset(f"{axis}_edges", data=edges)
+                e.attrs["units"] = "d"
+            fg = f.create_group("fields")
+            for name, s in stats.items():
+                units, description = field_meta[name]
+                group = fg.create_group(name)
+                group.attrs["units"] = units
+                group.attrs["description"] = description
+                for key, data in (("mean", s.mean), ("sem", s.sem),
+                                  ("count", np.full(s.mean.shape, s.count, dtype=np.int64)),
+                                  ("m2", s.m2)):
+                    _attach(group.create_dataset(key, data=data), g)
+            c = f.create_group("counts")
+            d = c.create_dataset("visits", data=visits)
+            d.attrs["description"] = "spot-step midpoints credited to each bin, all realizations"
+            _attach(d, g)
+            cg = f.create_group("continuum")
+            for key, value in continuum_attrs.items():
+                cg.attrs[key] = value
+            for name, data in continuum.items():
+                d = cg.create_dataset(name, data=data)
+                if name in field_meta:
+                    d.attrs["units"] = field_meta[name][0]
+                _attach(d, g)
+            if source_offset_response:
+                sg = cg.create_group("source_offset")
+                sg.attrs["description"] = ("change of each continuum field per step of "
+                                           "effective source offset (docs/physics.md)")
+                for name, data in source_offset_response.items():
+                    _attach(sg.create_dataset(name, data=data), g)
+            r = f.create_group("run")
+            for key, value in run_attrs.items():
+                r.attrs[key] = value
+            r.create_dataset("spawn_keys", data=np.asarray(spawn_keys, dtype=np.int64))
+            r.create_dataset("steps_per_realization",
+                             data=np.asarray(steps_per_realization, dtype=np.int64))
+        os.replace(tmp, path)
+    except OSError as exc:
+        _remove_quietly(tmp)
+        raise ResultFileError(f"{path}: cannot write: {exc.strerror or exc}") from None
+    except BaseException:
+        _remove_quietly(tmp)
+        raise
+
+
+def _remove_quietly(path):
+    try:
+        os.remove(path)
+    except OSError:
+        pass
+
+
+def read_result(path) -> ResultFile:
+    """Read a result file; any problem is a ``ResultFileError`` that says what is wrong."""
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise ResultFileError(f"{path}: no such file")
+    if os.path.isdir(path):
+        raise ResultFileError(f"{path}: is a directory, not a result file")
+    try:
+        f = h5py.File(path, "r")
+    except OSError:
+        raise ResultFileError(f"{path}: not an HDF5 file, or truncated or damaged") from None
+    try:
+        with f:
+            if f.attrs.get("program") != PROGRAM:
+                raise ResultFileError(f"{path}: an HDF5 file, but not an mcspot result file")
+            schema = int(f.attrs["schema_version"])
+            if schema > SCHEMA_VERSION:
+                raise ResultFileError(f"{path}: schema version {schema} is newer than this "
+                                      f"mcspot ({__version__}) reads ({SCHEMA_VERSION}); upgrade mcspot")
+            cfg = from_dict(json.loads(f.attrs["config_json"]))
+            x_edges, z_edges = f["grid/x_edges"][()], f["grid/z_edges"][()]
+            grid = Grid(float(x_edges[0]), float(x_edges[-1]), float(z_edges[0]),
+                        float(z_edges[-1]), len(x_edges) - 1, len(z_edges) - 1)
+            fields = {}
+            for name, group in f["fields"].items():
+                fields[name] = FieldStats(group["mean"][()], group["sem"][()], group["count"][()],
+                                          group["m2"][()], str(group.attrs.get("units", "")),
+                                          str(group.attrs.get("description", "")))
+            continuum = {name: d[()] for name, d in f["continuum"].items()
+                         if isinstance(d, h5py.Dataset)}
+            response = {name: d[()] for name, d in f["continuum"].get("source_offset", {}).items()}
+            return ResultFile(path, cfg, grid, fields, continuum, dict(f["continuum"].attrs),
+                              response,
+                              f["counts/visits"][()],
+                              {**dict(f["run"].attrs),
+                               "spawn_keys": f["run/spawn_keys"][()],
+                               "steps_per_realization": f["run/steps_per_realization"][()]},
+                              dict(f.attrs))
+    except ResultFileError:
+        raise
+    except (KeyError, OSError, ValueError, TypeError, ConfigError) as exc:
+        raise ResultFileError(f"{path}: damaged or incomplete mcspot result file "
+                              f"({type(exc).__name__}: {exc})") from None

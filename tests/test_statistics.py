@@ -1,0 +1,126 @@
+"""Statistics: exact merging, and Monte Carlo against continuum and kinematic theory.
+
+Tolerances are standard errors: 4 s.e. for single quantities; the comparison's own χ² and
+Bonferroni tests at the configured significance (1e-3) for whole fields.
+"""
+import numpy as np
+import pytest
+
+from mcspot import config
+from mcspot.compare import compare
+from mcspot.ensemble import run_ensemble, run_realization
+from mcspot.io import read_result
+from mcspot.run import run
+from mcspot.stats import RunningStats
+
+
+def test_running_stats_match_numpy(rng):
+    samples = rng.normal(size=(25, 3, 4))
+    s = RunningStats.empty((3, 4))
+    for x in samples:
+        s.add(x)
+    assert s.count == 25
+    assert np.allclose(s.mean, samples.mean(axis=0), rtol=1e-13)
+    assert np.allclose(s.variance, samples.var(axis=0, ddof=1), rtol=1e-12)
+    assert np.allclose(s.sem, samples.std(axis=0, ddof=1) / 5, rtol=1e-12)
+
+
+def test_merge_equals_one_pass(rng):
+    samples = rng.normal(size=(30, 5))
+    whole, a, b = RunningStats.empty(5), RunningStats.empty(5), RunningStats.empty(5)
+    for k, x in enumerate(samples):
+        whole.add(x)
+        (a if k < 12 else b).add(x)
+    merged = a.merge(b)
+    assert merged.count == 30
+    assert np.allclose(merged.mean, whole.mean, rtol=1e-13)
+    assert np.allclose(merged.m2, whole.m2, rtol=1e-12)
+    assert np.allclose(b.merge(a).mean, merged.mean, rtol=1e-13)
+    empty = RunningStats.empty(5)
+    assert np.array_equal(empty.merge(a).mean, a.mean) and np.array_equal(a.merge(empty).m2, a.m2)
+
+
+@pytest.fixture(scope="module")
+def silo_result(tmp_path_factory):
+    """The default silo geometry at modest precision (~0.6 M spots)."""
+    cfg = config.load(assignments=["run.realizations=16", "run.spots=40000", "run.seed=77",
+                                   "run.workers=1"])
+    path = tmp_path_factory.mktemp("silo") / "silo.h5"
+    run(cfg, path)
+    return read_result(path)
+
+
+def test_monte_carlo_agrees_with_continuum(silo_result):
+    c = compare(silo_result)
+    assert c.significance == 1e-3
+    for f in c.fields:
+        assert f.dof > 300, f
+        assert f.p_value >= c.per_test_threshold, f
+        assert f.max_abs_z_p_value >= c.per_test_threshold, f
+    assert c.agree
+
+
+def test_comparison_detects_wrong_diffusion(silo_result):
+    """The same Monte Carlo fields against the continuum of a 10% longer step must fail:
+    the test has the power to see a wrong diffusion constant."""
+    import dataclasses
+
+    from mcspot.silo import Silo
+    wrong = Silo.from_config(silo_result.config.replace(spot={"step": 3.3}))
+    wrong_continuum, refine = wrong.continuum()
+    tampered = dataclasses.replace(silo_result, continuum=wrong_continuum,
+                                   source_offset_response=wrong.source_offset_response(refine))
+    assert not compare(tampered).agree
+    assert compare(silo_result).agree
+
+
+def test_profile_variance_grows_as_2bz():
+    """u_z(x) at height z: variance 2bz + w²/12 + δL² with b = L/2.
+
+    The slope in z is exactly 2b = L. The intercept holds the finite-step correction δ L²
+    (docs/physics.md, "Finite steps": δ ≈ 0.02 steps, bounded here by |δ| < 1/4).
+    Walls are 4 standard deviations away at the highest row used.
+    """
+    cfg = config.load(assignments=["geometry.width=120", "geometry.height=90",
+                                   "geometry.orifice_width=6", "spot.step=3",
+                                   "grid.spacing=1.5", "run.realizations=16",
+                                   "run.spots=50000", "run.seed=5"])
+    step, w, h = cfg.spot.step, cfg.geometry.orifice_width, cfg.grid.spacing
+    from mcspot.silo import Silo
+    grid = Silo.from_config(cfg).grid
+    rows = np.flatnonzero((grid.z > 10 * step) & (grid.z < 60))
+    slopes, intercepts = [], []
+    for k in range(cfg.run.realizations):
+        u = -run_realization(cfg, k).fields["velocity_z"][:, rows]
+        total = u.sum(axis=0)
+        mean = (grid.x[:, None] * u).sum(axis=0) / total
+        var = ((grid.x[:, None] - mean) ** 2 * u).sum(axis=0) / total - h * h / 12  # Sheppard
+        slope, intercept = np.polyfit(grid.z[rows], var, 1)
+        slopes.append(slope)
+        intercepts.append(intercept)
+    n = len(slopes)
+    slope, slope_se = np.mean(slopes), np.std(slopes, ddof=1) / np.sqrt(n)
+    assert abs(slope - 2 * (step / 2)) < 4 * slope_se, (slope, slope_se)
+    delta = (np.mean(intercepts) - w * w / 12) / step ** 2
+    delta_se = np.std(intercepts, ddof=1) / np.sqrt(n) / step ** 2
+    assert abs(delta) < 0.25 + 4 * delta_se, (delta, delta_se)
+
+
+def test_source_offset_is_common_to_the_fields(silo_result):
+    """One walk, one effective source: density and u_z give the same δ within errors."""
+    by_name = {f.name: f for f in compare(silo_result).fields}
+    a, b = by_name["spot_density"], by_name["velocity_z"]
+    assert abs(a.source_offset - b.source_offset) < 4 * np.hypot(a.source_offset_sem,
+                                                                  b.source_offset_sem)
+    assert abs(a.source_offset) < 0.25
+
+
+def test_same_seed_same_bits_for_one_and_two_workers(small_cfg):
+    one = run_ensemble(small_cfg, workers=1)
+    two = run_ensemble(small_cfg, workers=2)
+    for name in one.stats:
+        assert np.array_equal(one.stats[name].mean, two.stats[name].mean)
+        assert np.array_equal(one.stats[name].m2, two.stats[name].m2)
+    assert np.array_equal(one.visits, two.visits) and one.steps == two.steps
+    other = run_ensemble(small_cfg.replace(run={"seed": 12}), workers=1)
+    assert not np.array_equal(other.stats["spot_density"].mean, one.stats["spot_density"].mean)
