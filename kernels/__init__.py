@@ -3,6 +3,7 @@
 No configuration objects, no I/O, no printing. Installed as ``mcspot.kernels``.
 """
 from .steps import drift_direction, seed_rule_moment_field, seed_rule_moments, seed_rule_step
+from . import bench
 from .walk2d import bin_index, reflect_into, walk_box_seed_rule
 
 __all__ = ["drift_direction", "seed_rule_moment_field", "seed_rule_moments", "seed_rule_step",

@@ -14,11 +14,18 @@ def drift_direction(field, x0, z0, hx, hz, x, z):
     """Unit drift direction d̂ at (x, z): bilinear interpolation of ``field``, normalised.
 
     ``field[i, j]`` is the (x, z) drift vector at node (x0 + i hx, z0 + j hz); points outside
-    the node box take the value on its edge. Returns (0, 0) where the interpolated vector
-    vanishes.
+    the node box take the value on its edge. A 1×1 field is a constant drift. Returns (0, 0)
+    where the interpolated vector vanishes.
     """
     nfx = field.shape[0]
     nfz = field.shape[1]
+    if nfx == 1 and nfz == 1:
+        dx = field[0, 0, 0]
+        dz = field[0, 0, 1]
+        if dx == 0.0 or dz == 0.0:      # axis-aligned constant drift: no square root needed
+            return np.sign(dx), np.sign(dz)
+        norm = np.sqrt(dx * dx + dz * dz)
+        return dx / norm, dz / norm
     fx = (x - x0) / hx
     fz = (z - z0) / hz
     if fx < 0.0:

@@ -19,6 +19,8 @@ from .steps import drift_direction, seed_rule_step
 @kernel
 def reflect_into(y, lo, hi):
     """Fold ``y`` into [lo, hi] by mirror reflections; returns (folded y, ±1 parity)."""
+    if lo <= y <= hi:
+        return y, 1.0
     width = hi - lo
     t = (y - lo) % (2.0 * width)
     if t <= width:
@@ -27,33 +29,32 @@ def reflect_into(y, lo, hi):
 
 
 @kernel
-def bin_index(y, origin, spacing, n):
-    """Index of the bin holding ``y``; points on or past the last edge go to the end bins."""
-    k = int(np.floor((y - origin) / spacing))
-    if k < 0:
-        return 0
-    if k >= n:
-        return n - 1
-    return k
+def bin_index(y, origin, inverse_spacing, n):
+    """Index of the bin holding ``y``; points on or past the end edges go to the end bins."""
+    # branch-free clamp; int() truncates toward zero, so (-1, 0) already maps to bin 0
+    return min(max(int((y - origin) * inverse_spacing), 0), n - 1)
 
 
 @kernel
 def walk_box_seed_rule(rng, n_spots, step,
                        x_left, x_right, z_bottom, z_top, inject_lo, inject_hi,
                        field, field_x0, field_z0, field_hx, field_hz,
-                       bins_x0, bins_z0, bins_hx, bins_hz,
-                       occupancy, flux_x, flux_z, max_steps):
+                       bins_x0, bins_z0, bins_hx, bins_hz, sums, max_steps):
     """Walk ``n_spots`` spots with the seed rule ΔR = L (d̂(x) + ξ).
 
     Spots start at z_bottom, uniform on [inject_lo, inject_hi], and leave when they reach
-    z_top. ``occupancy``, ``flux_x``, ``flux_z`` (shape (nx, nz), regular bins from
-    (bins_x0, bins_z0) with spacings (bins_hx, bins_hz)) are added to. A spot still inside
-    after ``max_steps`` steps is stopped and counted as stuck.
+    z_top. ``sums[ix, iz]`` (regular bins from (bins_x0, bins_z0) with spacings
+    (bins_hx, bins_hz)) accumulates (occupancy, ΔR_x, ΔR_z) credited at step midpoints.
+    A spot still inside after ``max_steps`` steps is stopped and counted as stuck.
 
     Returns (spots exited, spots stuck, steps taken).
     """
-    nx = occupancy.shape[0]
-    nz = occupancy.shape[1]
+    nx = sums.shape[0]
+    nz = sums.shape[1]
+    inv_hx = 1.0 / bins_hx
+    inv_hz = 1.0 / bins_hz
+    constant_drift = field.shape[0] == 1 and field.shape[1] == 1
+    dx, dz = drift_direction(field, field_x0, field_z0, field_hx, field_hz, 0.0, 0.0)
     exited = 0
     stuck = 0
     steps = 0
@@ -65,7 +66,8 @@ def walk_box_seed_rule(rng, n_spots, step,
             if n == max_steps:
                 stuck += 1
                 break
-            dx, dz = drift_direction(field, field_x0, field_z0, field_hx, field_hz, x, z)
+            if not constant_drift:
+                dx, dz = drift_direction(field, field_x0, field_z0, field_hx, field_hz, x, z)
             sx, sz = seed_rule_step(dx, dz, step, rng.standard_normal(), rng.standard_normal())
             n += 1
             mx, px = reflect_into(x + 0.5 * sx, x_left, x_right)
@@ -75,11 +77,11 @@ def walk_box_seed_rule(rng, n_spots, step,
                 mz = 2.0 * z_bottom - mz
                 pz = -1.0
             if mz < z_top:
-                ix = bin_index(mx, bins_x0, bins_hx, nx)
-                iz = bin_index(mz, bins_z0, bins_hz, nz)
-                occupancy[ix, iz] += 1.0
-                flux_x[ix, iz] += px * sx
-                flux_z[ix, iz] += pz * sz
+                ix = bin_index(mx, bins_x0, inv_hx, nx)
+                iz = bin_index(mz, bins_z0, inv_hz, nz)
+                sums[ix, iz, 0] += 1.0
+                sums[ix, iz, 1] += px * sx
+                sums[ix, iz, 2] += pz * sz
             x, _ = reflect_into(x + sx, x_left, x_right)
             z = z + sz
             if z < z_bottom:

@@ -6,6 +6,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.colors import LogNorm  # noqa: E402
 
 from .geometry import make_geometry  # noqa: E402
 from .io import ResultFile  # noqa: E402
@@ -24,17 +25,17 @@ def plot_silo(result: ResultFile, path) -> None:
     ux, uz = result.fields["velocity_x"].mean, result.fields["velocity_z"].mean
     speed = np.hypot(ux, uz)
     fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(12, 5.2), gridspec_kw={"width_ratios": [1, 1.3]})
-    image = ax0.pcolormesh(grid.x_edges, grid.z_edges, speed.T, shading="flat", cmap="viridis")
+    positive = speed[speed > 0]
+    norm = LogNorm(vmin=max(positive.min(), positive.max() * 1e-3), vmax=positive.max())
+    image = ax0.pcolormesh(grid.x_edges, grid.z_edges, np.clip(speed, norm.vmin, None).T,
+                           shading="flat", cmap="viridis", norm=norm)
     fig.colorbar(image, ax=ax0, label="|u| (d per step, unit discharge)")
-    xs, zs = np.meshgrid(grid.x, grid.z, indexing="ij")
-    stride = max(1, grid.nx // 15)
-    ax0.quiver(xs[::stride, ::stride], zs[::stride, ::stride], ux[::stride, ::stride],
-               uz[::stride, ::stride], color="white", scale_units="xy", angles="xy",
-               scale=np.nanmax(speed) / (grid.hx * stride), width=0.004)
+    ax0.streamplot(grid.x, grid.z, ux.T, uz.T, color="white", linewidth=0.6, density=0.9,
+                   arrowsize=0.7)
     ax0.plot([geometry.orifice_lo, geometry.orifice_hi], [0, 0], color="red", lw=4,
              label="orifice", solid_capstyle="butt")
-    ax0.set(xlabel="x (d)", ylabel="z (d)", aspect="equal",
-            title="grain velocity (Monte Carlo mean)")
+    ax0.set(xlabel="x (d)", ylabel="z (d)", aspect="equal", xlim=(grid.x_lo, grid.x_hi),
+            ylim=(grid.z_lo, grid.z_hi), title="grain velocity (Monte Carlo mean), streamlines")
     ax0.legend(loc="upper right", fontsize=8)
 
     sem = result.fields["velocity_z"].sem

@@ -69,22 +69,21 @@ class Silo:
         return self.width / 2.0
 
     def drift_field(self):
-        """d̂ = ẑ on a 2×2 node grid spanning the cell: (field, x0, z0, hx, hz)."""
-        field = np.zeros((2, 2, 2))
+        """d̂ = ẑ everywhere, as a constant (1×1) field: (field, x0, z0, hx, hz)."""
+        field = np.zeros((1, 1, 2))
         field[..., 1] = 1.0
         return field, self.x_left, 0.0, self.width, self.height
 
     def walk(self, rng: np.random.Generator, n_spots: int) -> RealizationSums:
-        occupancy = np.zeros(self.grid.shape)
-        flux_x = np.zeros(self.grid.shape)
-        flux_z = np.zeros(self.grid.shape)
+        sums = np.zeros((*self.grid.shape, 3))
         field, fx0, fz0, fhx, fhz = self.drift_field()
         g = self.grid
         exited, stuck, steps = kernels.walk_box_seed_rule(
             rng, n_spots, self.step, self.x_left, self.x_right, 0.0, self.height,
             self.orifice_lo, self.orifice_hi, field, fx0, fz0, fhx, fhz,
-            g.x_lo, g.z_lo, g.hx, g.hz, occupancy, flux_x, flux_z, self.max_steps)
-        return RealizationSums(occupancy, flux_x, flux_z, n_spots, exited, stuck, steps)
+            g.x_lo, g.z_lo, g.hx, g.hz, sums, self.max_steps)
+        return RealizationSums(sums[..., 0], sums[..., 1], sums[..., 2], n_spots, exited,
+                               stuck, steps)
 
     def fields(self, sums: RealizationSums) -> dict[str, np.ndarray]:
         """Per-realization estimates of the FIELDS from the kernel's sums."""

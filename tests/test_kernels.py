@@ -15,11 +15,14 @@ def test_reflect_into_by_hand():
 
 
 def test_bin_index_edges():
-    assert kernels.bin_index(0.0, 0.0, 2.0, 5) == 0
-    assert kernels.bin_index(1.999, 0.0, 2.0, 5) == 0
-    assert kernels.bin_index(2.0, 0.0, 2.0, 5) == 1
-    assert kernels.bin_index(10.0, 0.0, 2.0, 5) == 4   # the far wall belongs to the last bin
-    assert kernels.bin_index(-1e-12, 0.0, 2.0, 5) == 0
+    # arguments: position, origin, 1 / spacing, number of bins
+    assert kernels.bin_index(0.0, 0.0, 0.5, 5) == 0
+    assert kernels.bin_index(1.999, 0.0, 0.5, 5) == 0
+    assert kernels.bin_index(2.0, 0.0, 0.5, 5) == 1
+    assert kernels.bin_index(10.0, 0.0, 0.5, 5) == 4   # the far wall belongs to the last bin
+    assert kernels.bin_index(-1e-12, 0.0, 0.5, 5) == 0
+    assert kernels.bin_index(-7.0, 0.0, 0.5, 5) == 0
+    assert kernels.bin_index(3.0, 1.0, 0.5, 5) == 1
 
 
 def test_drift_direction_is_normalised_bilinear(rng):
@@ -50,13 +53,14 @@ def single_step(seed, inject_x, box=(0.0, 10.0, 0.0, 20.0), step=2.0):
     """Run one spot for one step from (inject_x, 0); returns the kernel's arrays and the
     step it drew (the kernel draws: one uniform for injection, then ξ_x, ξ_z)."""
     x_left, x_right, z_bottom, z_top = box
-    occ, fx, fz = (np.zeros((10, 20)) for _ in range(3))
-    field = np.zeros((2, 2, 2))
+    sums = np.zeros((10, 20, 3))
+    field = np.zeros((2, 2, 2))     # a 2x2 field, so the bilinear lookup runs as well
     field[..., 1] = 1.0
     exited, stuck, steps = kernels.walk_box_seed_rule(
         np.random.default_rng(seed), 1, step, x_left, x_right, z_bottom, z_top,
         inject_x, inject_x, field, x_left, z_bottom, x_right - x_left, z_top - z_bottom,
-        x_left, z_bottom, 1.0, 1.0, occ, fx, fz, 1)
+        x_left, z_bottom, 1.0, 1.0, sums, 1)
+    occ, fx, fz = sums[..., 0], sums[..., 1], sums[..., 2]
     replay = np.random.default_rng(seed)
     replay.random()
     xi_x, xi_z = replay.standard_normal(), replay.standard_normal()

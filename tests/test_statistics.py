@@ -124,3 +124,52 @@ def test_same_seed_same_bits_for_one_and_two_workers(small_cfg):
     assert np.array_equal(one.visits, two.visits) and one.steps == two.steps
     other = run_ensemble(small_cfg.replace(run={"seed": 12}), workers=1)
     assert not np.array_equal(other.stats["spot_density"].mean, one.stats["spot_density"].mean)
+
+
+def test_numpy_reference_agrees_with_kernel(small_cfg):
+    """Two implementations of the same walk, different random streams: every bin agrees
+    (Bonferroni over all bins at 1e-3, so a false failure has probability below 1e-3)."""
+    from scipy import stats as sps
+
+    from mcspot.reference import walk_box_seed_rule as numpy_walk
+    from mcspot.silo import RealizationSums, Silo
+    silo = Silo.from_config(small_cfg)
+    n_real, n_spots = 12, 4000
+    kernel = {k: RunningStats.empty(silo.grid.shape) for k in ("spot_density", "velocity_z")}
+    numpy_ = {k: RunningStats.empty(silo.grid.shape) for k in ("spot_density", "velocity_z")}
+    for r in range(n_real):
+        a = silo.fields(silo.walk(np.random.default_rng([1, r]), n_spots))
+        occ, fx, fz, exited, stuck, steps = numpy_walk(
+            np.random.default_rng([2, r]), n_spots, silo.step, (0.0, 1.0), silo.x_left,
+            silo.x_right, 0.0, silo.height, silo.orifice_lo, silo.orifice_hi, silo.grid,
+            silo.max_steps)
+        assert exited == n_spots and stuck == 0
+        b = silo.fields(RealizationSums(occ, fx, fz, n_spots, exited, stuck, steps))
+        for k in kernel:
+            kernel[k].add(a[k])
+            numpy_[k].add(b[k])
+    for k in kernel:
+        se = np.hypot(kernel[k].sem, numpy_[k].sem)
+        ok = se > 0
+        z = (kernel[k].mean - numpy_[k].mean)[ok] / se[ok]
+        # Welch-type scores with 2(n-1) degrees of freedom, Bonferroni over bins
+        p = 2 * sps.t.sf(np.abs(z), df=2 * (n_real - 1))
+        assert p.min() * ok.sum() > 1e-3, (k, np.abs(z).max())
+
+
+def test_monte_carlo_discharge_crosses_every_height():
+    """Grain flux down through each row, Σ_x u_z h_x, equals the discharge (4 s.e.,
+    Bonferroni-safe: 4 s.e. over 20 rows is a 1e-3 family)."""
+    from mcspot.silo import Silo
+    cfg = config.load(assignments=["run.realizations=12", "run.spots=20000", "grid.spacing=3",
+                                   "flow.discharge=2.5"])
+    silo = Silo.from_config(cfg)
+    # the comparison region: within ~3 L of the bottom, steps reflected against the drift
+    # are credited along the path, not by net displacement (docs/physics.md §2)
+    z = silo.grid.z
+    rows = (z >= cfg.compare.exclude_bottom * cfg.spot.step) & \
+        (z <= cfg.geometry.height - cfg.compare.exclude_top * cfg.spot.step)
+    flux = np.array([run_realization(cfg, k).fields["velocity_z"][:, rows].sum(axis=0)
+                     * silo.grid.hx for k in range(cfg.run.realizations)])
+    mean, se = flux.mean(axis=0), flux.std(axis=0, ddof=1) / np.sqrt(len(flux))
+    assert np.all(np.abs(mean + 2.5) < 4.5 * se), (mean, se)

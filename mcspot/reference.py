@@ -1,0 +1,55 @@
+"""Plain-NumPy reference of the seed-rule box walk: all live spots advance together.
+
+Same physics and estimators as ``kernels.walk_box_seed_rule`` (midpoint crediting, folded
+reflections, absorbing top) but written with whole-array NumPy operations. It serves as the
+benchmark baseline and as an independent implementation for cross-checks; its random
+stream differs from the kernel's, so agreement is statistical, not bitwise.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def reflect_into(y, lo, hi):
+    width = hi - lo
+    t = np.mod(y - lo, 2.0 * width)
+    inside = t <= width
+    return np.where(inside, lo + t, lo + 2.0 * width - t), np.where(inside, 1.0, -1.0)
+
+
+def walk_box_seed_rule(rng, n_spots, step, drift, x_left, x_right, z_bottom, z_top,
+                       inject_lo, inject_hi, grid, max_steps):
+    """Constant drift direction ``drift`` = (d_x, d_z). Returns (occupancy, flux_x, flux_z,
+    exited, stuck, steps) on ``grid`` (an ``mcspot.grid.Grid``)."""
+    nx, nz = grid.shape
+    occupancy, flux_x, flux_z = (np.zeros(nx * nz) for _ in range(3))
+    x = inject_lo + (inject_hi - inject_lo) * rng.random(n_spots)
+    z = np.full(n_spots, float(z_bottom))
+    exited = steps = 0
+    for _ in range(max_steps):
+        if x.size == 0:
+            break
+        xi = rng.standard_normal((2, x.size))
+        sx = step * (drift[0] + xi[0])
+        sz = step * (drift[1] + xi[1])
+        steps += x.size
+        mx, px = reflect_into(x + 0.5 * sx, x_left, x_right)
+        mz = z + 0.5 * sz
+        pz = np.where(mz < z_bottom, -1.0, 1.0)
+        mz = np.where(mz < z_bottom, 2.0 * z_bottom - mz, mz)
+        credited = mz < z_top
+        ix = np.clip(np.floor((mx - grid.x_lo) / grid.hx).astype(np.int64), 0, nx - 1)
+        iz = np.clip(np.floor((mz - grid.z_lo) / grid.hz).astype(np.int64), 0, nz - 1)
+        flat = (ix * nz + iz)[credited]
+        occupancy += np.bincount(flat, minlength=nx * nz)
+        flux_x += np.bincount(flat, weights=(px * sx)[credited], minlength=nx * nz)
+        flux_z += np.bincount(flat, weights=(pz * sz)[credited], minlength=nx * nz)
+        x, _ = reflect_into(x + sx, x_left, x_right)
+        z = z + sz
+        z = np.where(z < z_bottom, 2.0 * z_bottom - z, z)
+        alive = z < z_top
+        exited += int(np.count_nonzero(~alive))
+        x, z = x[alive], z[alive]
+    shape = grid.shape
+    return (occupancy.reshape(shape), flux_x.reshape(shape), flux_z.reshape(shape),
+            exited, int(x.size), steps)
