@@ -3,7 +3,7 @@
 Spots are independent: each is walked from injection to exit. Every step is credited at
 the midpoint of its path (physics notes §3): one unit of time to the occupancy, and the
 displacement ΔR to the flux. Crediting both at the same point makes them obey
-J = m ρ − ∇·(D ρ) exactly for Gaussian steps (docs/physics.md, "Midpoint rule"); occupancy
+J = m ρ − ∇·(D ρ) exactly for Gaussian steps (docs/physics.md §2); occupancy
 binned at the start of the step would be the density smeared by half a step, off by O(L).
 For a step reflected by a wall the path is the broken line: it is credited at the folded
 midpoint of the straight (unreflected) path, with each reflected component of ΔR flipped

@@ -64,7 +64,7 @@ def seed_rule_moments(dx, dz, step):
 
     Returns (m_x, m_z, C_xx, C_xz, C_zz). The Fokker-Planck diffusion tensor is half the
     step *covariance*, D = C / 2Δt: for Gaussian steps this makes the continuum density
-    exact at whole steps (docs/physics.md, "Finite steps").
+    exact at whole steps (docs/physics.md §1).
     """
     return step * dx, step * dz, step * step, 0.0, step * step
 
