@@ -122,10 +122,11 @@ def cmd_run(args) -> int:
     finally:
         signal.signal(signal.SIGTERM, previous)
     progress.close()
-    print(f"{result.injected} spots, {result.steps} spot-steps in {result.wall_seconds:.1f} s "
-          f"({result.steps / result.wall_seconds / 1e6:.1f}M spot-steps/s)")
-    if result.stuck:
-        print(f"warning: {result.stuck} spots still inside after [walk] max_steps = "
+    counters = result.counters
+    print(f"{counters.get('spots_injected', 0)} spots, {result.steps} spot-steps in "
+          f"{result.wall_seconds:.1f} s ({result.steps / result.wall_seconds / 1e6:.1f}M spot-steps/s)")
+    if counters.get("spots_stuck"):
+        print(f"warning: {counters['spots_stuck']} spots still inside after [walk] max_steps = "
               f"{cfg.walk.max_steps} steps were stopped", file=sys.stderr)
     print(f"wrote {out}")
     saved = read_result(out)
@@ -167,8 +168,9 @@ def _info(result) -> dict:
             "complete": bool(a["complete"]), "seed": int(a["seed"]),
             "realizations": int(a["realizations"]),
             "realizations_requested": int(a["realizations_requested"]),
-            "grid": {"nx": result.grid.nx, "nz": result.grid.nz, "x": [result.grid.x_lo, result.grid.x_hi],
-                     "z": [result.grid.z_lo, result.grid.z_hi]},
+            "grid": {"axes": list(result.grid.axes), "shape": list(result.grid.shape),
+                     result.grid.axes[0]: [result.grid.x_lo, result.grid.x_hi],
+                     result.grid.axes[1]: [result.grid.z_lo, result.grid.z_hi]},
             "run": {k: (v.item() if hasattr(v, "item") else v) for k, v in result.run.items()
                     if np.ndim(v) == 0},
             "config": result.config.to_dict(), "fields": fields,
@@ -187,12 +189,13 @@ def cmd_info(args) -> int:
           f"seed {info['seed']}; {info['realizations']} of {info['realizations_requested']} "
           f"realizations{'' if info['complete'] else ' (INCOMPLETE run)'}")
     gr = info["grid"]
-    print(f"  grid {gr['nx']} x {gr['nz']} bins over x in [{gr['x'][0]:g}, {gr['x'][1]:g}], "
-          f"z in [{gr['z'][0]:g}, {gr['z'][1]:g}]")
+    a, b = gr["axes"]
+    print(f"  grid {gr['shape'][0]} x {gr['shape'][1]} bins over {a} in [{gr[a][0]:g}, "
+          f"{gr[a][1]:g}], {b} in [{gr[b][0]:g}, {gr[b][1]:g}]")
     run = info["run"]
-    print(f"  {run.get('spots_injected')} spots injected, {run.get('spots_exited')} exited, "
-          f"{run.get('spots_stuck')} stuck; {run.get('spot_steps')} spot-steps in "
-          f"{run.get('wall_seconds', float('nan')):.1f} s")
+    tallies = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in run.items()
+                        if k not in ("compute_seconds", "wall_seconds"))
+    print(f"  {tallies}; {run.get('wall_seconds', float('nan')):.1f} s")
     for name, f in info["fields"].items():
         print(f"  {name:<13} [{f['units']}] range {f['min']:.4g} .. {f['max']:.4g}, "
               f"median s.e. {f['median_sem']:.3g}")

@@ -12,7 +12,7 @@ of freedom for R realizations, and z = Φ⁻¹(F_t(t)). Then
 
 Where the geometry has a source (the silo's orifice), the continuum limit fixes the far field
 only up to the source's effective x-variance, which the first discrete steps set: one
-nuisance parameter, the source offset δ in steps (docs/physics.md, "Finite steps"). It is
+nuisance parameter, the source offset δ in steps (docs/physics.md §5). It is
 fitted by weighted least squares on the linear response ∂(field)/∂δ stored with the
 continuum, reported with its standard error, and costs one degree of freedom.
 

@@ -17,7 +17,6 @@ import numpy as np
 
 from .config import Config
 from .geometry import make_geometry
-from .silo import FIELDS
 from .stats import RunningStats
 
 
@@ -38,10 +37,7 @@ class Realization:
     index: int
     fields: dict[str, np.ndarray]
     visits: np.ndarray
-    injected: int
-    exited: int
-    stuck: int
-    steps: int
+    counters: dict[str, int]
     seconds: float
 
 
@@ -51,8 +47,8 @@ def run_realization(cfg: Config, index: int) -> Realization:
     geometry = make_geometry(cfg)
     rng = np.random.default_rng(realization_seed(cfg.run.seed, index))
     sums = geometry.walk(rng, cfg.run.spots)
-    return Realization(index, geometry.fields(sums), sums.occupancy, sums.injected,
-                       sums.exited, sums.stuck, sums.steps, time.perf_counter() - start)
+    return Realization(index, geometry.fields(sums), sums.occupancy, geometry.counters(sums),
+                       time.perf_counter() - start)
 
 
 @dataclass
@@ -60,10 +56,7 @@ class EnsembleResult:
     """Statistics over realizations 0 .. realizations-1, reduced in that order."""
     stats: dict[str, RunningStats]
     visits: np.ndarray
-    injected: int = 0
-    exited: int = 0
-    stuck: int = 0
-    steps: int = 0
+    counters: dict[str, int] = field(default_factory=dict)
     compute_seconds: float = 0.0
     wall_seconds: float = 0.0
     requested: int = 0
@@ -74,16 +67,18 @@ class EnsembleResult:
     def realizations(self) -> int:
         return next(iter(self.stats.values())).count
 
+    @property
+    def steps(self) -> int:
+        return self.counters.get("spot_steps", 0)
+
     def add(self, r: Realization) -> None:
         for name, value in r.fields.items():
             self.stats[name].add(value)
         self.visits = self.visits + r.visits
-        self.injected += r.injected
-        self.exited += r.exited
-        self.stuck += r.stuck
-        self.steps += r.steps
+        for key, value in r.counters.items():
+            self.counters[key] = self.counters.get(key, 0) + int(value)
         self.compute_seconds += r.seconds
-        self.per_realization_steps.append(r.steps)
+        self.per_realization_steps.append(int(r.counters["spot_steps"]))
 
 
 def resolve_workers(workers: int) -> int:
@@ -102,7 +97,8 @@ def run_ensemble(cfg: Config, workers: int | None = None, progress=None) -> Ense
     n = cfg.run.realizations
     workers = min(resolve_workers(cfg.run.workers if workers is None else workers), n)
     geometry = make_geometry(cfg)
-    result = EnsembleResult({name: RunningStats.empty(geometry.grid.shape) for name in FIELDS},
+    result = EnsembleResult({name: RunningStats.empty(geometry.grid.shape)
+                             for name in geometry.FIELDS},
                             np.zeros(geometry.grid.shape), requested=n)
     start = time.perf_counter()
     warm_up(cfg)

@@ -9,13 +9,19 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Grid:
-    """Regular bins on [x_lo, x_hi] × [z_lo, z_hi]; fields are indexed [ix, iz]."""
+    """Regular bins on [x_lo, x_hi] × [z_lo, z_hi]; fields are indexed [first, second].
+
+    ``axes`` names the two coordinates: ("x", "z") for a Cartesian cross-section, or
+    ("r", "theta") for a polar one, where x_* and z_* hold r and θ and bins are annular
+    sectors.
+    """
     x_lo: float
     x_hi: float
     z_lo: float
     z_hi: float
     nx: int
     nz: int
+    axes: tuple[str, str] = ("x", "z")
 
     @classmethod
     def covering(cls, x_lo, x_hi, z_lo, z_hi, spacing) -> "Grid":
@@ -23,6 +29,10 @@ class Grid:
         nx = max(1, math.ceil((x_hi - x_lo) / spacing - 1e-9))
         nz = max(1, math.ceil((z_hi - z_lo) / spacing - 1e-9))
         return cls(float(x_lo), float(x_hi), float(z_lo), float(z_hi), nx, nz)
+
+    @property
+    def polar(self) -> bool:
+        return self.axes[0] == "r"
 
     @property
     def hx(self) -> float:
@@ -55,11 +65,17 @@ class Grid:
         return 0.5 * (e[1:] + e[:-1])
 
     @property
-    def bin_area(self) -> float:
-        return self.hx * self.hz
+    def bin_areas(self) -> np.ndarray:
+        """Area of every bin, shape ``self.shape`` (annular sectors on a polar grid)."""
+        if self.polar:
+            e = self.x_edges
+            ring = 0.5 * (e[1:] ** 2 - e[:-1] ** 2) * self.hz
+            return np.repeat(ring[:, None], self.nz, axis=1)
+        return np.full(self.shape, self.hx * self.hz)
 
     def refined(self, factor: int) -> "Grid":
-        return Grid(self.x_lo, self.x_hi, self.z_lo, self.z_hi, self.nx * factor, self.nz * factor)
+        return Grid(self.x_lo, self.x_hi, self.z_lo, self.z_hi, self.nx * factor,
+                    self.nz * factor, self.axes)
 
     def coarsen(self, fine: np.ndarray, factor: int) -> np.ndarray:
         """Average a field on ``self.refined(factor)`` over each of this grid's bins."""

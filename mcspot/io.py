@@ -5,6 +5,7 @@ Layout (schema 1)::
     /                       attrs: program, mcspot_version, schema_version, config_json,
                             seed, realizations, realizations_requested, complete, created
     /grid/x, /grid/z        bin centres (dimension scales), with x_edges, z_edges beside them
+                            (the axis names are in /grid attrs "axes": x, z or r, theta)
     /fields/<name>/mean     ensemble mean per bin, dims (x, z)
     /fields/<name>/sem      standard error of the mean
     /fields/<name>/count    realizations per bin
@@ -61,10 +62,9 @@ class ResultFile:
 
 
 def _attach(dataset, grid_group):
-    dataset.dims[0].attach_scale(grid_group["x"])
-    dataset.dims[1].attach_scale(grid_group["z"])
-    dataset.dims[0].label = "x"
-    dataset.dims[1].label = "z"
+    for dim, axis in enumerate(grid_group.attrs["axes"]):
+        dataset.dims[dim].attach_scale(grid_group[axis])
+        dataset.dims[dim].label = axis
 
 
 def write_result(path, cfg: Config, grid: Grid, stats: dict[str, RunningStats],
@@ -92,10 +92,13 @@ def write_result(path, cfg: Config, grid: Grid, stats: dict[str, RunningStats],
             f.attrs["length_unit"] = "grain diameter d"
             f.attrs["time_unit"] = "spot step"
             g = f.create_group("grid")
-            for axis, centres, edges in (("x", grid.x, grid.x_edges), ("z", grid.z, grid.z_edges)):
+            g.attrs["axes"] = list(grid.axes)
+            first, second = grid.axes
+            for axis, centres, edges in ((first, grid.x, grid.x_edges),
+                                         (second, grid.z, grid.z_edges)):
                 d = g.create_dataset(axis, data=centres)
                 d.make_scale(axis)
-                d.attrs["units"] = "d"
+                d.attrs["units"] = "rad" if axis == "theta" else "d"
                 d.attrs["description"] = f"bin centres along {axis}"
                 e = g.create_dataset(f"{axis}_edges", data=edges)
                 e.attrs["units"] = "d"
@@ -169,9 +172,10 @@ def read_result(path) -> ResultFile:
                 raise ResultFileError(f"{path}: schema version {schema} is newer than this "
                                       f"mcspot ({__version__}) reads ({SCHEMA_VERSION}); upgrade mcspot")
             cfg = from_dict(json.loads(f.attrs["config_json"]))
-            x_edges, z_edges = f["grid/x_edges"][()], f["grid/z_edges"][()]
+            axes = tuple(str(a) for a in f["grid"].attrs["axes"])
+            x_edges, z_edges = f[f"grid/{axes[0]}_edges"][()], f[f"grid/{axes[1]}_edges"][()]
             grid = Grid(float(x_edges[0]), float(x_edges[-1]), float(z_edges[0]),
-                        float(z_edges[-1]), len(x_edges) - 1, len(z_edges) - 1)
+                        float(z_edges[-1]), len(x_edges) - 1, len(z_edges) - 1, axes)
             fields = {}
             for name, group in f["fields"].items():
                 fields[name] = FieldStats(group["mean"][()], group["sem"][()], group["count"][()],

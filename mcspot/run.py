@@ -9,7 +9,6 @@ from .config import Config
 from .ensemble import EnsembleResult, RunInterrupted, run_ensemble
 from .geometry import make_geometry
 from .io import write_result
-from .silo import FIELDS
 
 
 def default_output_path(cfg: Config, run_file: str | os.PathLike | None) -> str:
@@ -23,12 +22,11 @@ def save(cfg: Config, path, result: EnsembleResult, continuum, response, refine:
     geometry = make_geometry(cfg)
     n = result.realizations
     write_result(
-        path, cfg, geometry.grid, result.stats, FIELDS, result.visits, continuum,
+        path, cfg, geometry.grid, result.stats, geometry.FIELDS, result.visits, continuum,
         {"method": "finite volumes, central fluxes, Richardson-extrapolated from two grids",
          "refine": refine}, response,
-        {"spots_injected": result.injected, "spots_exited": result.exited,
-         "spots_stuck": result.stuck, "spot_steps": result.steps,
-         "compute_seconds": result.compute_seconds, "wall_seconds": result.wall_seconds},
+        {**result.counters, "compute_seconds": result.compute_seconds,
+         "wall_seconds": result.wall_seconds},
         np.arange(n, dtype=np.int64)[:, None], result.per_realization_steps,
         complete=result.complete)
 

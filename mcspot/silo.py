@@ -42,6 +42,10 @@ class RealizationSums:
 
 @dataclass(frozen=True)
 class Silo:
+    """The silo geometry; its methods are what the ensemble driver, the writer and the
+    comparison use of any geometry (see ``mcspot.geometry``)."""
+    FIELDS = FIELDS
+
     width: float
     height: float
     orifice_lo: float
@@ -85,9 +89,15 @@ class Silo:
         return RealizationSums(sums[..., 0], sums[..., 1], sums[..., 2], n_spots, exited,
                                stuck, steps)
 
+    @staticmethod
+    def counters(sums: RealizationSums) -> dict[str, int]:
+        """Whole-number tallies of one realization, summed over the ensemble."""
+        return {"spots_injected": sums.injected, "spots_exited": sums.exited,
+                "spots_stuck": sums.stuck, "spot_steps": sums.steps}
+
     def fields(self, sums: RealizationSums) -> dict[str, np.ndarray]:
         """Per-realization estimates of the FIELDS from the kernel's sums."""
-        scale = self.discharge / (sums.injected * self.grid.bin_area)
+        scale = self.discharge / (sums.injected * self.grid.bin_areas)
         return {"spot_density": scale * sums.occupancy,
                 "velocity_x": -scale * sums.flux_x,
                 "velocity_z": -scale * sums.flux_z}
