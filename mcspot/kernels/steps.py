@@ -85,3 +85,74 @@ def seed_rule_moment_field(field, x0, z0, hx, hz, step, xs, zs):
         out[k, 3] = cxz
         out[k, 4] = czz
     return out
+
+
+@kernel
+def mcp_drift_direction(psi, sin_phi, b1, b2):
+    """Seed-rule drift from a Mohr-Coulomb stress state: d̂ ∝ (σ/P) b, normalised.
+
+    Components in the stress field's frame; ψ is the major principal stress angle and
+    b = (b1, b2) the bias (physics notes §2, §4).
+    """
+    c2 = np.cos(2.0 * psi)
+    s2 = np.sin(2.0 * psi)
+    d1 = (1.0 + sin_phi * c2) * b1 + sin_phi * s2 * b2
+    d2 = sin_phi * s2 * b1 + (1.0 - sin_phi * c2) * b2
+    norm = np.sqrt(d1 * d1 + d2 * d2)
+    if norm == 0.0:
+        return 0.0, 0.0
+    return d1 / norm, d2 / norm
+
+
+@kernel
+def slipline_choice(psi, eps, b1, b2):
+    """The slip-line rule's two candidate steps and the chance of the first.
+
+    Returns (a1, a2, c1, c2, p_alpha): α̂ (at ψ − ε) and β̂ (at ψ + ε), each turned to point
+    along the bias (sign(b·ℓ) ℓ), and p_α = |b·α̂| / (|b·α̂| + |b·β̂|).
+    """
+    a1 = np.cos(psi - eps)
+    a2 = np.sin(psi - eps)
+    c1 = np.cos(psi + eps)
+    c2 = np.sin(psi + eps)
+    ba = b1 * a1 + b2 * a2
+    bb = b1 * c1 + b2 * c2
+    if ba < 0.0:
+        a1, a2 = -a1, -a2
+    if bb < 0.0:
+        c1, c2 = -c1, -c2
+    total = abs(ba) + abs(bb)
+    p_alpha = 0.5 if total == 0.0 else abs(ba) / total
+    return a1, a2, c1, c2, p_alpha
+
+
+@kernel
+def slipline_rule_step(psi, eps, b1, b2, step, backward, u_line, u_sense):
+    """Slip-line rule (stochastic flow rule): a step of length L along α̂ or β̂.
+
+    ``u_line`` and ``u_sense`` are uniform on [0, 1): the first picks the line (α̂ with
+    chance p_α), the second the sense: along the bias except with chance ``backward``.
+    """
+    a1, a2, c1, c2, p_alpha = slipline_choice(psi, eps, b1, b2)
+    sense = -step if u_sense < backward else step
+    if u_line < p_alpha:
+        return sense * a1, sense * a2
+    return sense * c1, sense * c2
+
+
+@kernel
+def slipline_rule_moments(psi, eps, b1, b2, step, backward):
+    """Mean and covariance of ``slipline_rule_step``: (m1, m2, C11, C12, C22).
+
+    m = L (1 − 2f) Σ p_ℓ ℓ̂ = L (1 − 2f) (σ/P) b / (|b·α̂| + |b·β̂|) and
+    C = L² Σ p_ℓ ℓ̂ℓ̂ᵀ − m mᵀ, with f the backward fraction (docs/physics.md §1).
+    """
+    a1, a2, c1, c2, p = slipline_choice(psi, eps, b1, b2)
+    q = 1.0 - p
+    bias = step * (1.0 - 2.0 * backward)
+    m1 = bias * (p * a1 + q * c1)
+    m2 = bias * (p * a2 + q * c2)
+    l2 = step * step
+    return (m1, m2, l2 * (p * a1 * a1 + q * c1 * c1) - m1 * m1,
+            l2 * (p * a1 * a2 + q * c1 * c2) - m1 * m2,
+            l2 * (p * a2 * a2 + q * c2 * c2) - m2 * m2)

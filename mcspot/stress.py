@@ -1,0 +1,118 @@
+"""Mohr-Coulomb plasticity (MCP) stress fields in 2D, and their slip lines.
+
+Compression positive. P is the mean in-plane stress, φ the internal friction angle,
+s = sin φ, ψ the angle from the reference axis (x̂, or r̂ on a polar grid) to the major
+principal stress. At incipient yield everywhere (physics notes §4):
+
+    σ_11 = P (1 + s cos 2ψ),   σ_22 = P (1 − s cos 2ψ),   σ_12 = P s sin 2ψ,
+
+in the (reference, perpendicular) frame: (x, z) or (r, θ). The slip lines make angles
+ψ ∓ ε with the reference axis, ε = π/4 − φ/2, and α̂α̂ᵀ + β̂β̂ᵀ = σ/P.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from .grid import Grid
+
+
+def slip_angle(friction_angle: float) -> float:
+    """ε = π/4 − φ/2 (radians in, radians out)."""
+    return math.pi / 4 - friction_angle / 2
+
+
+@dataclass(frozen=True)
+class StressField:
+    """P and ψ at the bin centres of ``grid``, for friction angle φ (radians)."""
+    grid: Grid
+    friction_angle: float
+    pressure: np.ndarray
+    psi: np.ndarray
+
+    @property
+    def sin_phi(self) -> float:
+        return math.sin(self.friction_angle)
+
+    def stress_over_pressure(self) -> np.ndarray:
+        """σ/P, shape grid.shape + (2, 2), in the grid's (reference, perpendicular) frame."""
+        s, c2, s2 = self.sin_phi, np.cos(2 * self.psi), np.sin(2 * self.psi)
+        out = np.empty(self.psi.shape + (2, 2))
+        out[..., 0, 0] = 1 + s * c2
+        out[..., 1, 1] = 1 - s * c2
+        out[..., 0, 1] = out[..., 1, 0] = s * s2
+        return out
+
+    def principal_directions(self) -> tuple[np.ndarray, np.ndarray]:
+        """Unit vectors of the major and minor principal stresses (shape grid.shape + (2,))."""
+        major = np.stack([np.cos(self.psi), np.sin(self.psi)], axis=-1)
+        minor = np.stack([-np.sin(self.psi), np.cos(self.psi)], axis=-1)
+        return major, minor
+
+    def slip_lines(self) -> tuple[np.ndarray, np.ndarray]:
+        """α̂ (at ψ − ε) and β̂ (at ψ + ε), shape grid.shape + (2,)."""
+        eps = slip_angle(self.friction_angle)
+        a, b = self.psi - eps, self.psi + eps
+        return (np.stack([np.cos(a), np.sin(a)], axis=-1),
+                np.stack([np.cos(b), np.sin(b)], axis=-1))
+
+    def minor_stress_angle(self) -> np.ndarray:
+        """Angle from the reference axis to the minor principal stress, ψ + π/2 (seed Fig. 6)."""
+        return self.psi + math.pi / 2
+
+
+def couette_wall_angle(friction_angle: float) -> float:
+    """ψ at a rough inner wall: π/4 + φ/2, a slip line tangent to the wall."""
+    return math.pi / 4 + friction_angle / 2
+
+
+def couette_psi(r, inner_radius: float, friction_angle: float, rotation: int = 1) -> np.ndarray:
+    """ψ(r) of the annular Couette cell without gravity in the plane, rough inner wall.
+
+    Torque and radial balance give dψ/d ln r = −sin 2ψ / (sin φ + cos 2ψ), integrated in
+    closed form as r² sin 2ψ (tan ψ)^{sin φ} = const, on the branch where ψ falls from the
+    wall value π/4 + φ/2 toward 0 outward. ``rotation`` = ±1 is the sense of rotation of
+    the inner wall (counter-clockwise +1); the other sense mirrors ψ → −ψ.
+    """
+    if rotation not in (1, -1):
+        raise ValueError("rotation must be +1 or -1")
+    s = math.sin(friction_angle)
+    psi_w = couette_wall_angle(friction_angle)
+
+    def g(psi):
+        return math.sin(2 * psi) * math.tan(psi) ** s
+
+    invariant = inner_radius ** 2 * g(psi_w)
+    radii = np.atleast_1d(np.asarray(r, dtype=float))
+    out = np.empty_like(radii)
+    for k, radius in enumerate(radii):
+        if radius < inner_radius * (1 - 1e-12):
+            raise ValueError(f"r = {radius} lies inside the inner wall ({inner_radius})")
+        target = invariant / radius ** 2
+        if target >= g(psi_w) * (1 - 1e-15):
+            out[k] = psi_w
+        else:
+            out[k] = brentq(lambda p: g(p) - target, 1e-300, psi_w, xtol=1e-15, rtol=1e-15)
+    out = rotation * out
+    return out.reshape(np.shape(r)) if np.ndim(r) else out[0]
+
+
+def couette_pressure_ratio(r, inner_radius: float, friction_angle: float) -> np.ndarray:
+    """P(r)/P(R_i) = (tan ψ(r) / tan ψ_w)^{sin φ}."""
+    s = math.sin(friction_angle)
+    psi = np.abs(couette_psi(r, inner_radius, friction_angle))
+    return (np.tan(psi) / math.tan(couette_wall_angle(friction_angle))) ** s
+
+
+def couette_stress(grid: Grid, friction_angle: float, rotation: int = 1) -> StressField:
+    """The Couette stress field on a polar grid (P normalised to 1 at the inner wall)."""
+    if not grid.polar:
+        raise ValueError("couette_stress needs a polar (r, theta) grid")
+    r = grid.x
+    psi = couette_psi(r, grid.x_lo, friction_angle, rotation)
+    pressure = couette_pressure_ratio(r, grid.x_lo, friction_angle)
+    return StressField(grid, friction_angle, np.repeat(pressure[:, None], grid.nz, axis=1),
+                       np.repeat(psi[:, None], grid.nz, axis=1))
