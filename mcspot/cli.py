@@ -101,9 +101,8 @@ def cmd_run(args) -> int:
     cfg = load(args.run_file, assignments)
     out = args.output or default_output_path(cfg, args.run_file)
     workers = min(resolve_workers(cfg.run.workers), cfg.run.realizations)
-    g = cfg.geometry
-    print(f"mcspot {__version__}: {g.kind} {g.width:g} x {g.height:g} d, orifice "
-          f"{g.orifice_width:g} d, L = {cfg.spot.step:g} d, {cfg.walk.rule} rule; "
+    from .geometry import make_geometry
+    print(f"mcspot {__version__}: {make_geometry(cfg).describe()}; "
           f"{cfg.run.realizations} realizations x {cfg.run.spots} spots, seed {cfg.run.seed}, "
           f"{workers} worker{'s' if workers > 1 else ''}")
     progress = _Progress(cfg.run.realizations, args.quiet)
@@ -157,6 +156,7 @@ def cmd_plot(args) -> int:
 
 
 def _info(result) -> dict:
+    from .geometry import make_geometry
     a = result.attrs
     fields = {}
     for name, f in result.fields.items():
@@ -174,7 +174,8 @@ def _info(result) -> dict:
             "run": {k: (v.item() if hasattr(v, "item") else v) for k, v in result.run.items()
                     if np.ndim(v) == 0},
             "config": result.config.to_dict(), "fields": fields,
-            "continuum": sorted(result.continuum)}
+            "continuum": sorted(result.continuum),
+            "analysis": make_geometry(result.config).analysis(result.fields, result.continuum)}
 
 
 def cmd_info(args) -> int:
@@ -200,6 +201,8 @@ def cmd_info(args) -> int:
         print(f"  {name:<13} [{f['units']}] range {f['min']:.4g} .. {f['max']:.4g}, "
               f"median s.e. {f['median_sem']:.3g}")
     print(f"  continuum: {', '.join(info['continuum'])}")
+    for key, value in info["analysis"].items():
+        print(f"  {key}: {value}")
     return 0
 
 

@@ -10,11 +10,12 @@ of freedom for R realizations, and z = Φ⁻¹(F_t(t)). Then
   (it treats bins as independent; neighbouring bins share spots, so it is approximate);
 - max_abs_z with a Bonferroni p-value: valid whatever the correlation between bins.
 
-Where the geometry has a source (the silo's orifice), the continuum limit fixes the far field
-only up to the source's effective x-variance, which the first discrete steps set: one
-nuisance parameter, the source offset δ in steps (docs/physics.md §5). It is
-fitted by weighted least squares on the linear response ∂(field)/∂δ stored with the
-continuum, reported with its standard error, and costs one degree of freedom.
+The continuum limit does not resolve the layers a few steps thick at sources and walls;
+away from them the discrete walk shows up only through one constant of the outer solution:
+the silo's source offset δ (in steps), the Couette cell's outer amplitude (docs/physics.md
+§5). That nuisance parameter is fitted by weighted least squares on the linear response of
+each field to it, stored with the continuum, reported with its standard error, and costs one
+degree of freedom.
 
 A field disagrees when either p-value falls below significance / (2 × number of fields), so
 that the chance of a false "disagree" for the whole file is at most the significance.
@@ -38,8 +39,8 @@ class FieldComparison:
     p_value: float
     max_abs_z: float
     max_abs_z_p_value: float
-    source_offset: float
-    source_offset_sem: float
+    nuisance: float
+    nuisance_sem: float
     agree: bool
 
 
@@ -48,12 +49,16 @@ class Comparison:
     fields: list[FieldComparison]
     significance: float
     per_test_threshold: float
+    nuisance_name: str
     region: str
     agree: bool
+    analysis: dict
 
     def to_dict(self) -> dict:
         return {"agree": self.agree, "significance": self.significance,
                 "per_test_threshold": self.per_test_threshold, "region": self.region,
+                "nuisance_name": self.nuisance_name,
+                "analysis": self.analysis,
                 "fields": {f.name: {k: v for k, v in asdict(f).items() if k != "name"}
                            for f in self.fields}}
 
@@ -65,7 +70,7 @@ def normal_scores(deviation: np.ndarray, sem: np.ndarray, realizations: int) -> 
     return np.sign(t) * -special.ndtri_exp(log_tail)
 
 
-def fit_offset(deviation, sem, response):
+def fit_nuisance(deviation, sem, response):
     """Weighted least-squares δ for deviation ≈ δ response, with its standard error."""
     w = 1.0 / sem ** 2
     information = float(np.sum(w * response * response))
@@ -83,8 +88,8 @@ def compare_field(name, mean, sem, realizations, continuum, mask, threshold,
         return FieldComparison(name, nan, 0, nan, nan, nan, nan, nan, False)
     deviation = mean[ok] - continuum[ok]
     offset, offset_sem, dof = nan, nan, n
-    if response is not None:
-        offset, offset_sem = fit_offset(deviation, sem[ok], response[ok])
+    if response is not None and np.any(response[ok] != 0):
+        offset, offset_sem = fit_nuisance(deviation, sem[ok], response[ok])
         deviation = deviation - offset * response[ok]
         dof = n - 1
     z = normal_scores(deviation, sem[ok], realizations)
@@ -102,30 +107,36 @@ def compare(result: ResultFile, significance: float | None = None) -> Comparison
     alpha = cfg.compare.significance if significance is None else significance
     geometry = make_geometry(cfg)
     realizations = int(result.attrs["realizations"])
-    mask = geometry.comparison_mask(cfg.compare.exclude_bottom, cfg.compare.exclude_top)
-    mask = mask & (result.visits >= cfg.compare.min_visits)
+    mask = geometry.comparison_mask(cfg.compare) & (result.visits >= cfg.compare.min_visits)
     names = [n for n in result.fields if n in result.continuum]
     threshold = alpha / (2 * len(names))
     fields = [compare_field(n, result.fields[n].mean, result.fields[n].sem, realizations,
                             result.continuum[n], mask, threshold,
-                            result.source_offset_response.get(n)) for n in names]
-    region = (f"bins with centres {cfg.compare.exclude_bottom:g} L above the bottom to "
-              f"{cfg.compare.exclude_top:g} L below the free surface, at least "
-              f"{cfg.compare.min_visits} visits")
-    return Comparison(fields, alpha, threshold, region,
-                      realizations >= 2 and all(f.agree for f in fields))
+                            result.nuisance_response.get(n)) for n in names]
+    region = f"{geometry.comparison_region(cfg.compare)}, at least {cfg.compare.min_visits} visits"
+    return Comparison(fields, alpha, threshold, result.nuisance_name, region,
+                      realizations >= 2 and all(f.agree for f in fields),
+                      geometry.analysis(result.fields, result.continuum))
 
 
 def format_comparison(c: Comparison) -> str:
     lines = [f"{'field':<14} {'chi2':>9} {'dof':>5} {'p_value':>9} {'max|z|':>7} "
-             f"{'p(max|z|)':>9} {'source offset (steps)':>22}  verdict"]
+             f"{'p(max|z|)':>9} {c.nuisance_name:>22}  verdict"]
     for f in c.fields:
-        offset = "" if np.isnan(f.source_offset) else \
-            f"{f.source_offset:+.4f} ± {f.source_offset_sem:.4f}"
+        offset = "" if np.isnan(f.nuisance) else \
+            f"{f.nuisance:+.4f} ± {f.nuisance_sem:.4f}"
         lines.append(f"{f.name:<14} {f.chi2:>9.1f} {f.dof:>5d} {f.p_value:>9.3g} "
                      f"{f.max_abs_z:>7.2f} {f.max_abs_z_p_value:>9.3g} {offset:>22}  "
                      f"{'agrees' if f.agree else 'DISAGREES'}")
     lines.append(f"compared: {c.region}")
+    a = c.analysis
+    if "decay_length" in a:
+        lo, hi = a["decay_length_range"]
+        lines.append(f"u_theta decay length over {lo:g} <= r <= {hi:g}: Monte Carlo "
+                     f"{a['decay_length']:.4g} ± {a['decay_length_sem']:.2g} d "
+                     f"({a['decay_length'] / a['step']:.4f} L), continuum "
+                     f"{a['continuum_decay_length']:.4g} d "
+                     f"({a['continuum_decay_length'] / a['step']:.4f} L)")
     lines.append(f"verdict: Monte Carlo and continuum {'AGREE' if c.agree else 'DISAGREE'} "
                  f"at significance {c.significance:g} (each test at {c.per_test_threshold:.3g})")
     return "\n".join(lines)

@@ -20,24 +20,8 @@ class ConfigError(ValueError):
     """A run configuration that cannot be used; the message names key, value and rule."""
 
 
-# The embedded default run: the 2D flat-bottom silo. runs/silo.toml holds the same settings
-# (a test keeps the two equal).
-DEFAULTS: dict[str, dict[str, Any]] = {
-    "geometry": {"kind": "silo", "width": 60.0, "height": 90.0,
-                 "orifice_width": 6.0, "orifice_center": 0.0},
-    "spot": {"step": 3.0},
-    "walk": {"rule": "seed", "max_steps": 100_000},
-    "flow": {"discharge": 1.0},
-    "grid": {"spacing": 2.0},
-    "run": {"realizations": 64, "spots": 1_000_000, "seed": 2026, "workers": 0},
-    "continuum": {"refine": 0},
-    "compare": {"significance": 1e-3, "exclude_bottom": 5.0, "exclude_top": 4.0,
-                "min_visits": 1000},
-    "output": {"path": "", "figure": True},
-}
-
-GEOMETRY_KINDS = ("silo",)
-WALK_RULES = ("seed",)
+GEOMETRY_KINDS = ("silo", "couette")
+WALK_RULES = ("seed", "slipline")
 
 
 def _positive(v):
@@ -48,22 +32,57 @@ def _non_negative(v):
     return v >= 0
 
 
+# Sections every run has, then the sections of each geometry kind. The embedded default run
+# is the 2D flat-bottom silo: DEFAULTS; runs/silo.toml holds the same settings (a test keeps
+# the two equal).
+COMMON_DEFAULTS: dict[str, dict[str, Any]] = {
+    "spot": {"step": 3.0},
+    "walk": {"rule": "seed", "max_steps": 100_000, "backward_fraction": 0.0, "substeps": 1},
+    "grid": {"spacing": 2.0},
+    "run": {"realizations": 64, "spots": 1_000_000, "seed": 2026, "workers": 0},
+    "continuum": {"refine": 0},
+    "compare": {"significance": 1e-3, "min_visits": 1000},
+    "output": {"path": "", "figure": True},
+}
+KIND_DEFAULTS: dict[str, dict[str, dict[str, Any]]] = {
+    "silo": {
+        "geometry": {"kind": "silo", "width": 60.0, "height": 90.0,
+                     "orifice_width": 6.0, "orifice_center": 0.0},
+        "flow": {"discharge": 1.0},
+        "compare": {"exclude_bottom": 5.0, "exclude_top": 4.0},
+    },
+    "couette": {
+        "geometry": {"kind": "couette", "inner_radius": 30.0, "outer_radius": 60.0,
+                     "rotation": 1},
+        "material": {"friction_angle": 30.0},
+        "couette": {"start": "stationary", "burn_in": 50, "steps": 200, "theta_bins": 1},
+        "compare": {"exclude_walls": 1.0},
+    },
+}
+
+
+def defaults_for(kind: str) -> dict[str, dict[str, Any]]:
+    out = copy.deepcopy(COMMON_DEFAULTS)
+    for section, values in KIND_DEFAULTS[kind].items():
+        out.setdefault(section, {}).update(copy.deepcopy(values))
+    return out
+
+
+DEFAULTS = defaults_for("silo")
+
+_KIND_RULE = (str, lambda v: v in GEOMETRY_KINDS, "one of " + ", ".join(map(repr, GEOMETRY_KINDS)))
+
 # (section, key) -> (type, rule, rule text). Types: float accepts integers, int does not
 # accept floats or booleans.
-SCHEMA: dict[str, dict[str, tuple[type, Any, str]]] = {
-    "geometry": {
-        "kind": (str, lambda v: v in GEOMETRY_KINDS, "one of " + ", ".join(map(repr, GEOMETRY_KINDS))),
-        "width": (float, _positive, "a width > 0 (grain diameters)"),
-        "height": (float, _positive, "a height > 0 (grain diameters)"),
-        "orifice_width": (float, _positive, "an orifice width > 0 (grain diameters)"),
-        "orifice_center": (float, lambda v: math.isfinite(v), "a finite position"),
-    },
+COMMON_SCHEMA: dict[str, dict[str, tuple[type, Any, str]]] = {
     "spot": {"step": (float, _positive, "a spot step L > 0 (grain diameters)")},
     "walk": {
         "rule": (str, lambda v: v in WALK_RULES, "one of " + ", ".join(map(repr, WALK_RULES))),
         "max_steps": (int, _positive, "an integer >= 1"),
+        "backward_fraction": (float, lambda v: 0 <= v < 0.5,
+                              "a fraction in [0, 0.5) of slip-line steps taken against the bias"),
+        "substeps": (int, _positive, "an integer >= 1 (sub-steps per spot step)"),
     },
-    "flow": {"discharge": (float, _positive, "a grain discharge > 0 (grain areas per step)")},
     "grid": {"spacing": (float, _positive, "a bin spacing > 0 (grain diameters)")},
     "run": {
         "realizations": (int, lambda v: v >= 2, "an integer >= 2 (standard errors need two)"),
@@ -74,8 +93,6 @@ SCHEMA: dict[str, dict[str, tuple[type, Any, str]]] = {
     "continuum": {"refine": (int, _non_negative, "an integer >= 0 (0: automatic)")},
     "compare": {
         "significance": (float, lambda v: 0 < v < 1, "a probability in (0, 1)"),
-        "exclude_bottom": (float, _non_negative, "a distance >= 0 (in units of L)"),
-        "exclude_top": (float, _non_negative, "a distance >= 0 (in units of L)"),
         "min_visits": (int, _non_negative, "an integer >= 0"),
     },
     "output": {
@@ -83,15 +100,65 @@ SCHEMA: dict[str, dict[str, tuple[type, Any, str]]] = {
         "figure": (bool, lambda v: True, "true or false"),
     },
 }
+KIND_SCHEMA: dict[str, dict[str, dict[str, tuple[type, Any, str]]]] = {
+    "silo": {
+        "geometry": {
+            "kind": _KIND_RULE,
+            "width": (float, _positive, "a width > 0 (grain diameters)"),
+            "height": (float, _positive, "a height > 0 (grain diameters)"),
+            "orifice_width": (float, _positive, "an orifice width > 0 (grain diameters)"),
+            "orifice_center": (float, lambda v: math.isfinite(v), "a finite position"),
+        },
+        "flow": {"discharge": (float, _positive, "a grain discharge > 0 (grain areas per step)")},
+        "compare": {
+            "exclude_bottom": (float, _non_negative, "a distance >= 0 (in units of L)"),
+            "exclude_top": (float, _non_negative, "a distance >= 0 (in units of L)"),
+        },
+    },
+    "couette": {
+        "geometry": {
+            "kind": _KIND_RULE,
+            "inner_radius": (float, _positive, "a radius > 0 (grain diameters)"),
+            "outer_radius": (float, _positive, "a radius > inner_radius (grain diameters)"),
+            "rotation": (int, lambda v: v in (1, -1), "+1 (inner wall turns counter-clockwise) "
+                         "or -1"),
+        },
+        "material": {"friction_angle": (float, lambda v: 0 < v < 90,
+                                        "an angle in (0, 90) degrees")},
+        "couette": {
+            "start": (str, lambda v: v in ("stationary", "uniform"),
+                      "'stationary' (from the continuum density) or 'uniform'"),
+            "burn_in": (int, _non_negative, "an integer >= 0 (spot steps before recording)"),
+            "steps": (int, _positive, "an integer >= 1 (recorded spot steps per spot)"),
+            "theta_bins": (int, _positive, "an integer >= 1 (azimuthal bins)"),
+        },
+        "compare": {"exclude_walls": (float, _non_negative, "a distance >= 0 (in units of L)")},
+    },
+}
+
+
+def schema_for(kind: str) -> dict[str, dict[str, tuple[type, Any, str]]]:
+    out = {section: dict(keys) for section, keys in COMMON_SCHEMA.items()}
+    for section, keys in KIND_SCHEMA[kind].items():
+        out.setdefault(section, {}).update(keys)
+    return out
 
 
 @dataclass(frozen=True)
-class GeometryConfig:
+class SiloGeometry:
     kind: str
     width: float
     height: float
     orifice_width: float
     orifice_center: float
+
+
+@dataclass(frozen=True)
+class CouetteGeometry:
+    kind: str
+    inner_radius: float
+    outer_radius: float
+    rotation: int
 
 
 @dataclass(frozen=True)
@@ -103,11 +170,26 @@ class SpotConfig:
 class WalkConfig:
     rule: str
     max_steps: int
+    backward_fraction: float
+    substeps: int
 
 
 @dataclass(frozen=True)
 class FlowConfig:
     discharge: float
+
+
+@dataclass(frozen=True)
+class MaterialConfig:
+    friction_angle: float           # degrees
+
+
+@dataclass(frozen=True)
+class CouetteConfig:
+    start: str
+    burn_in: int
+    steps: int
+    theta_bins: int
 
 
 @dataclass(frozen=True)
@@ -131,9 +213,10 @@ class ContinuumConfig:
 @dataclass(frozen=True)
 class CompareConfig:
     significance: float
-    exclude_bottom: float
-    exclude_top: float
     min_visits: int
+    exclude_bottom: float | None = None     # silo
+    exclude_top: float | None = None        # silo
+    exclude_walls: float | None = None      # couette
 
 
 @dataclass(frozen=True)
@@ -144,18 +227,24 @@ class OutputConfig:
 
 @dataclass(frozen=True)
 class Config:
-    geometry: GeometryConfig
+    geometry: SiloGeometry | CouetteGeometry
     spot: SpotConfig
     walk: WalkConfig
-    flow: FlowConfig
     grid: GridConfig
     run: RunConfig
     continuum: ContinuumConfig
     compare: CompareConfig
     output: OutputConfig
+    flow: FlowConfig | None = None              # silo
+    material: MaterialConfig | None = None      # couette
+    couette: CouetteConfig | None = None        # couette
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
-        return dataclasses.asdict(self)
+        """The configuration as nested dicts, without the sections and keys its geometry
+        kind does not have."""
+        return {name: {k: v for k, v in dataclasses.asdict(section).items() if v is not None}
+                for name, section in ((f.name, getattr(self, f.name))
+                                      for f in dataclasses.fields(self)) if section is not None}
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), sort_keys=True)
@@ -169,10 +258,11 @@ class Config:
         return from_dict(raw)
 
 
-_SECTION_CLASSES = {"geometry": GeometryConfig, "spot": SpotConfig, "walk": WalkConfig,
-                    "flow": FlowConfig, "grid": GridConfig, "run": RunConfig,
-                    "continuum": ContinuumConfig, "compare": CompareConfig,
-                    "output": OutputConfig}
+_SECTION_CLASSES = {"spot": SpotConfig, "walk": WalkConfig, "grid": GridConfig,
+                    "run": RunConfig, "continuum": ContinuumConfig, "compare": CompareConfig,
+                    "output": OutputConfig, "flow": FlowConfig, "material": MaterialConfig,
+                    "couette": CouetteConfig}
+_GEOMETRY_CLASSES = {"silo": SiloGeometry, "couette": CouetteGeometry}
 
 
 def _fmt(value) -> str:
@@ -183,8 +273,8 @@ def _fmt(value) -> str:
     return str(value)
 
 
-def _coerce(section: str, key: str, value):
-    kind, rule, allowed = SCHEMA[section][key]
+def _coerce(schema: dict, section: str, key: str, value):
+    kind, rule, allowed = schema[section][key]
     where = f"[{section}] {key} = {_fmt(value)}"
     if kind is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -202,31 +292,43 @@ def _coerce(section: str, key: str, value):
     return value
 
 
-def _check_keys(raw: dict) -> None:
+def _kind_of(raw: dict, default: str = "silo") -> str:
+    geometry = raw.get("geometry", {}) if isinstance(raw, dict) else {}
+    kind = geometry.get("kind", default) if isinstance(geometry, dict) else default
+    _coerce({"geometry": {"kind": _KIND_RULE}}, "geometry", "kind", kind)
+    return kind
+
+
+def _check_keys(raw: dict, kind: str) -> None:
     if not isinstance(raw, dict):
         raise ConfigError("run file: must be a TOML table of sections")
+    schema = schema_for(kind)
     for section, values in raw.items():
-        if section not in SCHEMA:
+        if section not in schema:
+            other = [k for k in GEOMETRY_KINDS if section in KIND_SCHEMA[k]]
+            if other:
+                raise ConfigError(f"[{section}]: belongs to geometry kind {other[0]!r}, not "
+                                  f"{kind!r}; sections for {kind!r}: " + ", ".join(schema))
             raise ConfigError(f"[{section}]: unknown section; allowed sections: "
-                              + ", ".join(SCHEMA))
+                              + ", ".join(schema))
         if not isinstance(values, dict):
             raise ConfigError(f"{section} = {_fmt(values)}: must be a [{section}] table")
         for key in values:
-            if key not in SCHEMA[section]:
-                raise ConfigError(f"[{section}] {key}: unknown key; allowed keys in [{section}]: "
-                                  + ", ".join(SCHEMA[section]))
+            if key not in schema[section]:
+                raise ConfigError(f"[{section}] {key}: unknown key for geometry kind {kind!r}; "
+                                  f"allowed keys in [{section}]: " + ", ".join(schema[section]))
 
 
 def merge(base: dict, override: dict) -> dict:
     """``override`` layered over ``base`` (a new dict; unknown keys are rejected)."""
-    _check_keys(override)
+    _check_keys(override, _kind_of(override, _kind_of(base)))
     out = copy.deepcopy(base)
     for section, values in override.items():
         out.setdefault(section, {}).update(values)
     return out
 
 
-def _check_consistency(c: Config) -> None:
+def _check_silo(c: Config) -> None:
     g, L = c.geometry, c.spot.step
     half = g.width / 2.0
     if g.orifice_width > g.width:
@@ -244,20 +346,49 @@ def _check_consistency(c: Config) -> None:
         if c.grid.spacing > extent:
             raise ConfigError(f"[grid] spacing = {_fmt(c.grid.spacing)}: must not exceed "
                               f"[geometry] {name} = {_fmt(extent)}")
+    if c.walk.rule != "seed":
+        raise ConfigError(f"[walk] rule = {_fmt(c.walk.rule)}: the silo has no stress field "
+                          f"for the slip-line rule yet; allowed for kind 'silo': 'seed'")
+    if c.walk.substeps != 1:
+        raise ConfigError(f"[walk] substeps = {c.walk.substeps}: the silo walk takes whole "
+                          f"steps; allowed for kind 'silo': 1")
+
+
+def _check_couette(c: Config) -> None:
+    g, L = c.geometry, c.spot.step
+    if g.outer_radius <= g.inner_radius:
+        raise ConfigError(f"[geometry] outer_radius = {_fmt(g.outer_radius)}: must exceed "
+                          f"[geometry] inner_radius = {_fmt(g.inner_radius)}")
+    gap = g.outer_radius - g.inner_radius
+    if L >= gap:
+        raise ConfigError(f"[spot] step = {_fmt(L)}: must be smaller than the gap "
+                          f"outer_radius - inner_radius = {gap:g}")
+    if c.grid.spacing > gap:
+        raise ConfigError(f"[grid] spacing = {_fmt(c.grid.spacing)}: must not exceed the gap "
+                          f"outer_radius - inner_radius = {gap:g}")
+    if c.walk.backward_fraction and c.walk.rule != "slipline":
+        raise ConfigError(f"[walk] backward_fraction = {_fmt(c.walk.backward_fraction)}: "
+                          f"applies to the slip-line rule only; with rule 'seed' it must be 0")
+
+
+_CONSISTENCY = {"silo": _check_silo, "couette": _check_couette}
 
 
 def from_dict(raw: dict) -> Config:
     """Validate a complete nested dict (defaults already applied) into a ``Config``."""
-    _check_keys(raw)
+    kind = _kind_of(raw)
+    _check_keys(raw, kind)
+    schema = schema_for(kind)
     sections = {}
-    for section, cls in _SECTION_CLASSES.items():
+    for section, keys in schema.items():
         values = raw.get(section, {})
-        missing = [k for k in SCHEMA[section] if k not in values]
+        missing = [k for k in keys if k not in values]
         if missing:
             raise ConfigError(f"[{section}] {missing[0]}: missing")
-        sections[section] = cls(**{k: _coerce(section, k, values[k]) for k in SCHEMA[section]})
+        cls = _GEOMETRY_CLASSES[kind] if section == "geometry" else _SECTION_CLASSES[section]
+        sections[section] = cls(**{k: _coerce(schema, section, k, values[k]) for k in keys})
     cfg = Config(**sections)
-    _check_consistency(cfg)
+    _CONSISTENCY[kind](cfg)
     return cfg
 
 
@@ -290,11 +421,16 @@ def read_run_file(path: str | os.PathLike) -> dict:
 
 
 def load(run_file: str | os.PathLike | None = None, assignments: list[str] = ()) -> Config:
-    """Defaults, then the run file (if any), then ``section.key=value`` assignments."""
-    raw = copy.deepcopy(DEFAULTS)
-    if run_file is not None:
-        raw = merge(raw, read_run_file(run_file))
+    """Defaults of the geometry kind, then the run file (if any), then ``section.key=value``
+    assignments. The kind comes from the last of these that names it (default: silo)."""
+    layers = [read_run_file(run_file)] if run_file is not None else []
     for text in assignments:
         section, key, value = parse_assignment(text)
-        raw = merge(raw, {section: {key: value}})
+        layers.append({section: {key: value}})
+    kind = "silo"
+    for layer in layers:
+        kind = _kind_of(layer, kind)
+    raw = defaults_for(kind)
+    for layer in layers:
+        raw = merge(raw, layer)
     return from_dict(raw)

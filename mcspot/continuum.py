@@ -112,3 +112,33 @@ def kinematic_velocity_z(x, z, orifice_lo, orifice_hi, diffusion_length, dischar
             lo_k, hi_k = lo + k * period, hi + k * period
             total += ndtr((x - lo_k) / s) - ndtr((x - hi_k) / s)
     return -discharge / (orifice_hi - orifice_lo) * total
+
+
+@dataclass(frozen=True)
+class RadialSolution:
+    """Axisymmetric steady state at radii ``r``: density and azimuthal flux (J_r = 0)."""
+    r: np.ndarray
+    density: np.ndarray
+    flux_theta: np.ndarray
+
+
+def solve_annulus_zero_radial_flux(r: np.ndarray, moments: np.ndarray) -> RadialSolution:
+    """Steady state of a closed annulus, ρ(r) with no radial flux (physics notes §4).
+
+    ``moments[k]`` = (m_r, m_θ, C_rr, C_rθ, C_θθ) at radius r[k] (uniform, increasing),
+    D = C/2. In polar coordinates J = m ρ − ∇·(D ρ) has
+
+        J_r = m_r ρ − d(D_rr ρ)/dr − (D_rr − D_θθ) ρ / r = 0,
+        J_θ = m_θ ρ − (1/r²) d(r² D_rθ ρ)/dr,
+
+    so q = D_rr ρ has d ln q/dr = (m_r + (D_θθ − D_rr)/r) / D_rr. ρ is normalised to mean 1
+    over the annulus (∫ ρ dA = area) on the given radii as midpoint nodes.
+    """
+    m_r, m_t = moments[:, 0], moments[:, 1]
+    d_rr, d_rt, d_tt = 0.5 * moments[:, 2], 0.5 * moments[:, 3], 0.5 * moments[:, 4]
+    rate = (m_r + (d_tt - d_rr) / r) / d_rr
+    log_q = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(r))])
+    rho = np.exp(log_q - log_q.max()) / d_rr
+    rho /= np.sum(rho * r) / np.sum(r)
+    flux_theta = m_t * rho - np.gradient(r * r * d_rt * rho, r) / (r * r)
+    return RadialSolution(r, rho, flux_theta)

@@ -3,20 +3,26 @@
 A geometry is built from a ``Config`` (``from_config``) and offers:
 
 - ``FIELDS``: field name → (units, description) of what it estimates;
+- ``describe()``: one line for the run banner;
 - ``grid``: the bins (``mcspot.grid.Grid``);
 - ``walk(rng, n_spots)``: one realization's kernel sums, with ``occupancy`` (credits per bin);
 - ``counters(sums)``: whole-number tallies (``spot_steps`` among them), summed over realizations;
 - ``fields(sums)``: that realization's estimate of each of ``FIELDS``;
 - ``continuum(refine)``: (continuum fields on ``grid``, refinement used);
-- ``source_offset_response(refine)``: field → ∂field/∂δ, or {} where there is no source;
-- ``comparison_mask(exclude_bottom, exclude_top)``: bins that ``compare`` uses.
+- ``NUISANCE`` and ``nuisance_response(refine)``: the name of the one constant the continuum
+  limit leaves open (docs/physics.md §5) and field → ∂field/∂(that constant);
+- ``comparison_mask(compare)``: bins that ``compare`` uses, given the [compare] config,
+  and ``comparison_region(compare)``: those bins in words;
+- ``analysis(fields, continuum)``: geometry-specific numbers for ``compare`` and ``info``
+  (e.g. the Couette decay length), a JSON-ready dict.
 """
 from __future__ import annotations
 
 from .config import Config
+from .couette import Couette
 from .silo import Silo
 
-GEOMETRIES = {"silo": Silo}
+GEOMETRIES = {"silo": Silo, "couette": Couette}
 
 
 def make_geometry(cfg: Config):

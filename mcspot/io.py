@@ -12,7 +12,8 @@ Layout (schema 1)::
     /fields/<name>/m2       sum of squared deviations (for exact merging)
     /counts/visits          spot-step midpoints credited to each bin, all realizations
     /continuum/<name>       continuum prediction on the same grid
-    /continuum/source_offset/<name>   its response to an effective source offset δ (per step)
+    /continuum/nuisance/<name>   its response to the geometry's one nuisance parameter
+                            (attrs: name; e.g. the silo's source offset δ, per step)
     /run                    spawn_keys, steps per realization; attrs: spot and step counts, times
 """
 from __future__ import annotations
@@ -55,7 +56,8 @@ class ResultFile:
     fields: dict[str, FieldStats]
     continuum: dict[str, np.ndarray]
     continuum_attrs: dict
-    source_offset_response: dict[str, np.ndarray]
+    nuisance_response: dict[str, np.ndarray]
+    nuisance_name: str
     visits: np.ndarray
     run: dict
     attrs: dict
@@ -70,7 +72,7 @@ def _attach(dataset, grid_group):
 def write_result(path, cfg: Config, grid: Grid, stats: dict[str, RunningStats],
                  field_meta: dict[str, tuple[str, str]], visits: np.ndarray,
                  continuum: dict[str, np.ndarray], continuum_attrs: dict,
-                 source_offset_response: dict[str, np.ndarray], run_attrs: dict, spawn_keys: np.ndarray, steps_per_realization,
+                 nuisance_name: str, nuisance_response: dict[str, np.ndarray], run_attrs: dict, spawn_keys: np.ndarray, steps_per_realization,
                  complete: bool) -> None:
     """Write a result file atomically: into ``path.tmp-PID``, then renamed to ``path``."""
     path = os.fspath(path)
@@ -124,11 +126,12 @@ def write_result(path, cfg: Config, grid: Grid, stats: dict[str, RunningStats],
                 if name in field_meta:
                     d.attrs["units"] = field_meta[name][0]
                 _attach(d, g)
-            if source_offset_response:
-                sg = cg.create_group("source_offset")
-                sg.attrs["description"] = ("change of each continuum field per step of "
-                                           "effective source offset (docs/physics.md)")
-                for name, data in source_offset_response.items():
+            if nuisance_response:
+                sg = cg.create_group("nuisance")
+                sg.attrs["name"] = nuisance_name
+                sg.attrs["description"] = ("change of each continuum field per unit of the "
+                                           "nuisance parameter (docs/physics.md §5)")
+                for name, data in nuisance_response.items():
                     _attach(sg.create_dataset(name, data=data), g)
             r = f.create_group("run")
             for key, value in run_attrs.items():
@@ -183,9 +186,11 @@ def read_result(path) -> ResultFile:
                                           str(group.attrs.get("description", "")))
             continuum = {name: d[()] for name, d in f["continuum"].items()
                          if isinstance(d, h5py.Dataset)}
-            response = {name: d[()] for name, d in f["continuum"].get("source_offset", {}).items()}
+            group = f["continuum"].get("nuisance")
+            response = {} if group is None else {name: d[()] for name, d in group.items()}
+            nuisance_name = "" if group is None else str(group.attrs["name"])
             return ResultFile(path, cfg, grid, fields, continuum, dict(f["continuum"].attrs),
-                              response,
+                              response, nuisance_name,
                               f["counts/visits"][()],
                               {**dict(f["run"].attrs),
                                "spawn_keys": f["run/spawn_keys"][()],

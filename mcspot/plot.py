@@ -60,7 +60,67 @@ def plot_silo(result: ResultFile, path) -> None:
     plt.close(fig)
 
 
-PLOTTERS = {"silo": plot_silo}
+def plot_couette(result: ResultFile, path) -> None:
+    """Seed Fig. 2 (drift field on a quarter of the cell; u_θ(r) on a log scale, Monte Carlo
+    and continuum) and seed Fig. 6 (angle from r̂ to the minor principal stress)."""
+    import math
+
+    from .stress import couette_psi
+    cfg, grid = result.config, result.grid
+    geometry = make_geometry(cfg)
+    r_in, r_out, step = geometry.inner_radius, geometry.outer_radius, geometry.step
+    fig, (ax0, ax1, ax2) = plt.subplots(1, 3, figsize=(16, 5.2))
+
+    radii = np.linspace(r_in + 0.02 * (r_out - r_in), r_out, 9)
+    angles = np.linspace(0.0, math.pi / 2, 10)
+    d = geometry.drift_direction(radii)
+    rr, tt = np.meshgrid(radii, angles, indexing="ij")
+    dr, dt = d[:, 0][:, None], d[:, 1][:, None]
+    ux = dr * np.cos(tt) - dt * np.sin(tt)
+    uy = dr * np.sin(tt) + dt * np.cos(tt)
+    ax0.quiver(rr * np.cos(tt), rr * np.sin(tt), ux, uy, color="tab:blue", angles="xy",
+               scale_units="xy", scale=1.0 / (0.6 * (r_out - r_in) / 9), width=0.004)
+    arc = np.linspace(0, math.pi / 2, 100)
+    for radius, label in ((r_in, "inner wall (driven)"), (r_out, "outer wall")):
+        ax0.plot(radius * np.cos(arc), radius * np.sin(arc), "k-", lw=1.5 if radius == r_in else 1)
+    ax0.set(aspect="equal", xlabel="x (d)", ylabel="y (d)",
+            title=f"drift direction d̂, φ = {cfg.material.friction_angle:g}°")
+
+    sem = result.fields["velocity_theta"].sem.mean(axis=1) / math.sqrt(grid.nz)
+    mean = result.fields["velocity_theta"].mean.mean(axis=1)
+    ok = mean > 0
+    ax1.errorbar(grid.x[ok] - r_in, mean[ok], yerr=sem[ok], fmt="o", ms=3,
+                 label=f"Monte Carlo ({cfg.walk.rule} rule, {cfg.walk.substeps} sub-step"
+                       f"{'s' if cfg.walk.substeps > 1 else ''})")
+    ax1.plot(grid.x - r_in, result.continuum["velocity_theta"][:, 0], "k-", lw=1.2,
+             label="continuum")
+    from .compare import compare
+    analysis = compare(result).analysis
+    ax1.set(yscale="log", xlabel="r − R_i (d)", ylabel="u_θ / inner-wall speed",
+            xlim=(0, min(r_out - r_in, 8 * step)),
+            title=f"azimuthal velocity: decay length {analysis['decay_length'] / step:.3f} L "
+                  f"(continuum {analysis['continuum_decay_length'] / step:.3f} L)")
+    positive = mean[ok]
+    if positive.size:
+        ax1.set_ylim(max(positive.min(), 1e-6), 2)
+    ax1.legend(fontsize=8)
+
+    r = np.linspace(r_in, r_out, 400)
+    minor = couette_psi(r, r_in, geometry.friction_angle, geometry.rotation) + math.pi / 2
+    ax2.plot(r / r_in, minor, "k-", label="MCP: angle from r̂ to minor principal stress")
+    for value, name in ((math.pi / 4, "π/4"), (3 * math.pi / 4, "3π/4")):
+        ax2.axhline(value, ls="--", color="tab:red", lw=1)
+        ax2.text(r[-1] / r_in, value, " " + name + " (co-axial)", va="bottom", ha="right",
+                 color="tab:red", fontsize=8)
+    ax2.set(xlabel="r / R_i", ylabel="angle (rad)", ylim=(0, math.pi),
+            title="co-axiality (seed Fig. 6)")
+    ax2.legend(fontsize=8, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+PLOTTERS = {"silo": plot_silo, "couette": plot_couette}
 
 
 def plot(result: ResultFile, path) -> None:

@@ -24,7 +24,7 @@ def save(cfg: Config, path, result: EnsembleResult, continuum, response, refine:
     write_result(
         path, cfg, geometry.grid, result.stats, geometry.FIELDS, result.visits, continuum,
         {"method": "finite volumes, central fluxes, Richardson-extrapolated from two grids",
-         "refine": refine}, response,
+         "refine": refine}, geometry.NUISANCE, response,
         {**result.counters, "compute_seconds": result.compute_seconds,
          "wall_seconds": result.wall_seconds},
         np.arange(n, dtype=np.int64)[:, None], result.per_realization_steps,
@@ -36,7 +36,7 @@ def run(cfg: Config, path, workers: int | None = None, progress=None) -> Ensembl
     (marked incomplete) before ``RunInterrupted`` propagates."""
     geometry = make_geometry(cfg)
     continuum, refine = geometry.continuum(cfg.continuum.refine)
-    response = geometry.source_offset_response(refine)
+    response = geometry.nuisance_response(refine)
     try:
         result = run_ensemble(cfg, workers, progress)
     except RunInterrupted as stop:

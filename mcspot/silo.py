@@ -45,6 +45,7 @@ class Silo:
     """The silo geometry; its methods are what the ensemble driver, the writer and the
     comparison use of any geometry (see ``mcspot.geometry``)."""
     FIELDS = FIELDS
+    NUISANCE = "source offset (steps)"
 
     width: float
     height: float
@@ -63,6 +64,10 @@ class Silo:
         hi = min(half, g.orifice_center + g.orifice_width / 2.0)
         return cls(g.width, g.height, lo, hi, cfg.spot.step, cfg.flow.discharge,
                    cfg.walk.max_steps, Grid.covering(-half, half, 0.0, g.height, cfg.grid.spacing))
+
+    def describe(self) -> str:
+        return (f"silo {self.width:g} x {self.height:g} d, orifice "
+                f"{self.orifice_hi - self.orifice_lo:g} d, L = {self.step:g} d, seed rule")
 
     @property
     def x_left(self) -> float:
@@ -116,7 +121,7 @@ class Silo:
         out["kinematic_velocity_z"] = self.kinematic_velocity_z(gx, gz)
         return out, factor
 
-    def source_offset_response(self, refine: int = 0) -> dict[str, np.ndarray]:
+    def nuisance_response(self, refine: int = 0) -> dict[str, np.ndarray]:
         """∂(field)/∂δ for an effective source offset of δ steps (docs/physics.md).
 
         The discrete walk's first steps fix the far field only up to the source's x-variance,
@@ -154,9 +159,18 @@ class Silo:
         return kinematic_velocity_z(x, z, self.orifice_lo, self.orifice_hi, self.step / 2.0,
                                     self.discharge, self.x_left, self.x_right)
 
-    def comparison_mask(self, exclude_bottom: float, exclude_top: float) -> np.ndarray:
-        """Bins whose centres lie at least the given distances (in units of L) from the
-        bottom and from the absorbing free surface."""
+    def comparison_mask(self, compare) -> np.ndarray:
+        """Bins whose centres lie at least ``exclude_bottom`` L above the bottom and
+        ``exclude_top`` L below the absorbing free surface (``compare``: the [compare] config)."""
         z = self.grid.z
-        keep = (z >= exclude_bottom * self.step) & (z <= self.height - exclude_top * self.step)
+        keep = (z >= compare.exclude_bottom * self.step) & \
+            (z <= self.height - compare.exclude_top * self.step)
         return np.broadcast_to(keep[None, :], self.grid.shape)
+
+    @staticmethod
+    def comparison_region(compare) -> str:
+        return (f"bins with centres {compare.exclude_bottom:g} L above the bottom to "
+                f"{compare.exclude_top:g} L below the free surface")
+
+    def analysis(self, fields: dict, continuum: dict) -> dict:
+        return {}

@@ -79,10 +79,10 @@ def test_solver_rejects_cross_diffusion():
         solve_box_fokker_planck(grid, moments, np.zeros(2))
 
 
-def test_source_offset_response_is_the_derivative(small_cfg):
+def test_nuisance_response_is_the_derivative(small_cfg):
     """∂field/∂δ against a finite difference: widen the orifice variance by ε L²."""
     silo = Silo.from_config(small_cfg)
-    response = silo.source_offset_response()
+    response = silo.nuisance_response()
     base, _ = silo.continuum()
     # a uniform orifice of width w has variance w²/12: a wider one, same centre, adds ε L²
     eps = 0.05

@@ -69,7 +69,7 @@ def test_comparison_detects_wrong_diffusion(silo_result):
     wrong = Silo.from_config(silo_result.config.replace(spot={"step": 3.3}))
     wrong_continuum, refine = wrong.continuum()
     tampered = dataclasses.replace(silo_result, continuum=wrong_continuum,
-                                   source_offset_response=wrong.source_offset_response(refine))
+                                   nuisance_response=wrong.nuisance_response(refine))
     assert not compare(tampered).agree
     assert compare(silo_result).agree
 
@@ -110,9 +110,9 @@ def test_source_offset_is_common_to_the_fields(silo_result):
     """One walk, one effective source: density and u_z give the same δ within errors."""
     by_name = {f.name: f for f in compare(silo_result).fields}
     a, b = by_name["spot_density"], by_name["velocity_z"]
-    assert abs(a.source_offset - b.source_offset) < 4 * np.hypot(a.source_offset_sem,
-                                                                  b.source_offset_sem)
-    assert abs(a.source_offset) < 0.25
+    assert abs(a.nuisance - b.nuisance) < 4 * np.hypot(a.nuisance_sem,
+                                                                  b.nuisance_sem)
+    assert abs(a.nuisance) < 0.25
 
 
 def test_same_seed_same_bits_for_one_and_two_workers(small_cfg):

@@ -98,7 +98,7 @@ def test_slipline_mean_is_along_stress_times_bias(psi, phi, bias, backward):
     """Exact: m = L (1 − 2f) (σ/P) b / (|b·α̂| + |b·β̂|), hence the same direction as the seed
     rule's drift (σ/P) b."""
     eps, s, step = slip_angle(phi), math.sin(phi), 2.0
-    m1, m2, *_ = kernels.slipline_rule_moments(psi, eps, *bias, step, backward)
+    m1, m2, *_ = kernels.slipline_rule_moments(psi, eps, *bias, step, backward, 1)
     a = np.array([math.cos(psi - eps), math.sin(psi - eps)])
     b = np.array([math.cos(psi + eps), math.sin(psi + eps)])
     sp = np.eye(2) + s * np.array([[math.cos(2 * psi), math.sin(2 * psi)],
@@ -118,7 +118,7 @@ def test_slipline_steps_match_their_moments(psi, phi, bias, backward, rng):
     steps = np.array([kernels.slipline_rule_step(psi, eps, *bias, step, backward, a, b)
                       for a, b in u])
     assert np.allclose(np.hypot(steps[:, 0], steps[:, 1]), step)        # length exactly L
-    m1, m2, c11, c12, c22 = kernels.slipline_rule_moments(psi, eps, *bias, step, backward)
+    m1, m2, c11, c12, c22 = kernels.slipline_rule_moments(psi, eps, *bias, step, backward, 1)
     mean = steps.mean(axis=0)
     se = steps.std(axis=0, ddof=1) / math.sqrt(n)
     assert abs(mean[0] - m1) < 4 * se[0] + 1e-12 and abs(mean[1] - m2) < 4 * se[1] + 1e-12

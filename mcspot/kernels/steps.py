@@ -59,6 +59,16 @@ def seed_rule_step(dx, dz, step, xi_x, xi_z):
 
 
 @kernel
+def seed_rule_substep(dx, dz, step, substeps, xi_x, xi_z):
+    """One of ``substeps`` equal parts of a seed-rule step: L (d̂ / n + ξ / √n).
+
+    n of them add up, in free space, to exactly the law of one step L (d̂ + ξ).
+    """
+    return (step * (dx / substeps + xi_x / np.sqrt(substeps)),
+            step * (dz / substeps + xi_z / np.sqrt(substeps)))
+
+
+@kernel
 def seed_rule_moments(dx, dz, step):
     """Mean m and covariance C of the seed-rule step: m = L d̂, C = L² I.
 
@@ -141,11 +151,23 @@ def slipline_rule_step(psi, eps, b1, b2, step, backward, u_line, u_sense):
 
 
 @kernel
-def slipline_rule_moments(psi, eps, b1, b2, step, backward):
-    """Mean and covariance of ``slipline_rule_step``: (m1, m2, C11, C12, C22).
+def slipline_substep(step, backward, substeps):
+    """Length and backward fraction of each of ``substeps`` parts of a slip-line step.
+
+    Length L / √n and backward fraction f_n with 1 − 2 f_n = (1 − 2 f) / √n: the n parts
+    have together the mean and the second moment of one step of length L (docs/physics.md).
+    """
+    root = np.sqrt(substeps)
+    return step / root, 0.5 * (1.0 - (1.0 - 2.0 * backward) / root)
+
+
+@kernel
+def slipline_rule_moments(psi, eps, b1, b2, step, backward, substeps):
+    """Mean and covariance of one slip-line spot step made of ``substeps`` parts:
+    (m1, m2, C11, C12, C22).
 
     m = L (1 − 2f) Σ p_ℓ ℓ̂ = L (1 − 2f) (σ/P) b / (|b·α̂| + |b·β̂|) and
-    C = L² Σ p_ℓ ℓ̂ℓ̂ᵀ − m mᵀ, with f the backward fraction (docs/physics.md §1).
+    C = L² Σ p_ℓ ℓ̂ℓ̂ᵀ − m mᵀ / n, with f the backward fraction (docs/physics.md §1).
     """
     a1, a2, c1, c2, p = slipline_choice(psi, eps, b1, b2)
     q = 1.0 - p
@@ -153,6 +175,6 @@ def slipline_rule_moments(psi, eps, b1, b2, step, backward):
     m1 = bias * (p * a1 + q * c1)
     m2 = bias * (p * a2 + q * c2)
     l2 = step * step
-    return (m1, m2, l2 * (p * a1 * a1 + q * c1 * c1) - m1 * m1,
-            l2 * (p * a1 * a2 + q * c1 * c2) - m1 * m2,
-            l2 * (p * a2 * a2 + q * c2 * c2) - m2 * m2)
+    return (m1, m2, l2 * (p * a1 * a1 + q * c1 * c1) - m1 * m1 / substeps,
+            l2 * (p * a1 * a2 + q * c1 * c2) - m1 * m2 / substeps,
+            l2 * (p * a2 * a2 + q * c2 * c2) - m2 * m2 / substeps)

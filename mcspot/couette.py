@@ -1,0 +1,222 @@
+"""The 2D annular Couette cell (physics notes §4, §5.2; seed paper Figs. 2 and 6).
+
+Closed annulus R_i < r < R_o, rough inner wall turning (sense ``rotation``), no gravity in
+the plane. The stress field is the Mohr-Coulomb closed form (``mcspot.stress``); spots are
+biased toward the inner wall, b = ∇P ∝ −r̂, and walk with the seed rule (d̂ ∝ (σ/P) b) or
+the slip-line rule. Spots are independent: each starts from the stationary continuum
+density (``start = "stationary"``) or uniformly, walks ``burn_in`` unrecorded spot steps,
+then ``steps`` recorded ones.
+
+Normalisation: ``spot_density`` has mean 1 over the annulus; velocities u = −J are in units
+of the continuum solution's azimuthal speed at the inner wall, so the continuum u_θ is 1
+there (the Monte Carlo is scaled by the same number, not by its own noisy wall value).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from . import kernels
+from .config import Config
+from .continuum import solve_annulus_zero_radial_flux
+from .grid import Grid
+from .stress import couette_psi, slip_angle
+
+FIELDS = {
+    "spot_density": ("1", "spot density, mean 1 over the annulus"),
+    "velocity_r": ("inner-wall speed", "bare grain velocity, radial component"),
+    "velocity_theta": ("inner-wall speed", "bare grain velocity, azimuthal component"),
+}
+RULES = {"seed": kernels.SEED_RULE, "slipline": kernels.SLIPLINE_RULE}
+PSI_TABLE_NODES = 4001
+
+
+@dataclass(frozen=True)
+class AnnulusSums:
+    occupancy: np.ndarray
+    flux_r: np.ndarray
+    flux_theta: np.ndarray
+    spots: int
+    steps: int
+    substeps: int
+
+
+@dataclass(frozen=True, eq=False)
+class Couette:
+    FIELDS = FIELDS
+    NUISANCE = "outer amplitude - 1"
+
+    inner_radius: float
+    outer_radius: float
+    rotation: int
+    friction_angle: float           # radians
+    step: float
+    rule: str
+    backward: float
+    substeps: int
+    start: str
+    burn_in: int
+    steps: int
+    grid: Grid
+    credit_fraction: float = 0.5
+
+    @classmethod
+    def from_config(cls, cfg: Config) -> "Couette":
+        g, c = cfg.geometry, cfg.couette
+        nr = max(1, math.ceil((g.outer_radius - g.inner_radius) / cfg.grid.spacing - 1e-9))
+        grid = Grid(g.inner_radius, g.outer_radius, 0.0, 2 * math.pi, nr, c.theta_bins,
+                    ("r", "theta"))
+        return cls(g.inner_radius, g.outer_radius, g.rotation,
+                   math.radians(cfg.material.friction_angle), cfg.spot.step, cfg.walk.rule,
+                   cfg.walk.backward_fraction, cfg.walk.substeps, c.start, c.burn_in, c.steps,
+                   grid)
+
+    def describe(self) -> str:
+        parts = f", {self.substeps} sub-steps" if self.substeps > 1 else ""
+        return (f"couette R_i = {self.inner_radius:g}, R_o = {self.outer_radius:g} d, "
+                f"phi = {math.degrees(self.friction_angle):g} deg, L = {self.step:g} d, "
+                f"{self.rule} rule{parts}")
+
+    @property
+    def area(self) -> float:
+        return math.pi * (self.outer_radius ** 2 - self.inner_radius ** 2)
+
+    @cached_property
+    def psi_table(self):
+        """ψ(r) on a uniform table (values, r0, spacing), shared by kernel and continuum."""
+        r = np.linspace(self.inner_radius, self.outer_radius, PSI_TABLE_NODES)
+        psi = couette_psi(r, self.inner_radius, self.friction_angle, self.rotation)
+        return psi, float(r[0]), float(r[1] - r[0])
+
+    def step_moments(self, radii: np.ndarray) -> np.ndarray:
+        """(m_r, m_θ, C_rr, C_rθ, C_θθ) of one spot step at each radius."""
+        table, r0, dr = self.psi_table
+        return kernels.annulus_moment_field(RULES[self.rule], table, r0, dr,
+                                            np.ascontiguousarray(radii, dtype=float),
+                                            math.sin(self.friction_angle),
+                                            slip_angle(self.friction_angle), self.step,
+                                            self.backward, self.substeps)
+
+    def drift_direction(self, radii: np.ndarray) -> np.ndarray:
+        """Unit mean-step direction (d_r, d_θ) at each radius (the same for both rules)."""
+        m = self.step_moments(radii)[:, :2]
+        return m / np.hypot(m[:, 0], m[:, 1])[:, None]
+
+    @cached_property
+    def _radial(self):
+        """The continuum radial solution on a fine grid of cell centres inside the bins."""
+        factor = max(1, math.ceil(self.grid.hx / (self.step / 400.0)))
+        fine = self.grid.refined(factor)
+        r = fine.x
+        sol = solve_annulus_zero_radial_flux(r, self.step_moments(r))
+        # azimuthal speed at the wall, linearly extrapolated from the first two fine cells
+        wall_speed = -(1.5 * sol.flux_theta[0] - 0.5 * sol.flux_theta[1])
+        return sol, factor, wall_speed
+
+    @property
+    def wall_speed(self) -> float:
+        return self._radial[2]
+
+    def initial_positions(self, rng: np.random.Generator, n: int):
+        if self.start == "uniform":
+            r = np.sqrt(self.inner_radius ** 2
+                        + rng.random(n) * (self.outer_radius ** 2 - self.inner_radius ** 2))
+        else:
+            sol = self._radial[0]
+            weights = sol.density * sol.r
+            cdf = np.concatenate([[0.0], np.cumsum(weights)])
+            cdf /= cdf[-1]
+            edges = np.concatenate([[self.inner_radius], 0.5 * (sol.r[1:] + sol.r[:-1]),
+                                    [self.outer_radius]])
+            r = np.interp(rng.random(n), cdf, edges)
+        theta = 2 * math.pi * rng.random(n)
+        return r * np.cos(theta), r * np.sin(theta)
+
+    def walk(self, rng: np.random.Generator, n_spots: int) -> AnnulusSums:
+        x, y = self.initial_positions(rng, n_spots)
+        sums = np.zeros((*self.grid.shape, 3))
+        table, r0, dr = self.psi_table
+        steps = kernels.walk_annulus(
+            rng, RULES[self.rule], x, y, self.burn_in, self.steps, self.substeps, self.step,
+            self.backward, self.inner_radius, self.outer_radius, table, r0, dr,
+            math.sin(self.friction_angle), slip_angle(self.friction_angle),
+            self.credit_fraction, self.grid.x_lo, self.grid.hx, self.grid.hz, sums)
+        return AnnulusSums(sums[..., 0], sums[..., 1], sums[..., 2], n_spots, steps,
+                           self.substeps)
+
+    @staticmethod
+    def counters(sums: AnnulusSums) -> dict[str, int]:
+        return {"spots": sums.spots, "spot_steps": sums.steps,
+                "walk_parts": sums.steps * sums.substeps}
+
+    def fields(self, sums: AnnulusSums) -> dict[str, np.ndarray]:
+        scale = self.area / (sums.steps * self.grid.bin_areas)
+        velocity = -scale / self.wall_speed
+        return {"spot_density": scale * sums.occupancy,
+                "velocity_r": velocity * sums.flux_r,
+                "velocity_theta": velocity * sums.flux_theta}
+
+    def continuum(self, refine: int = 0) -> tuple[dict[str, np.ndarray], int]:
+        sol, factor, wall_speed = self._radial
+        r = sol.r
+
+        def bin_average(values):
+            per_bin = (values * r).reshape(self.grid.nx, factor).sum(axis=1) \
+                / r.reshape(self.grid.nx, factor).sum(axis=1)
+            return np.repeat(per_bin[:, None], self.grid.nz, axis=1)
+
+        return {"spot_density": bin_average(sol.density),
+                "velocity_r": np.zeros(self.grid.shape),
+                "velocity_theta": bin_average(-sol.flux_theta / wall_speed)}, factor
+
+    def nuisance_response(self, refine: int = 0) -> dict[str, np.ndarray]:
+        """The wall layer, a few (sub-)steps thick, is not resolved by the continuum limit:
+        it fixes only the amplitude A of the outer solution (docs/physics.md §5). The
+        response of each field to A − 1 is the field itself."""
+        fields, _ = self.continuum(refine)
+        return {name: fields[name] for name in ("spot_density", "velocity_theta")}
+
+    def comparison_mask(self, compare) -> np.ndarray:
+        """Bins whose centres lie at least ``exclude_walls`` L from both walls."""
+        margin = compare.exclude_walls * self.step
+        r = self.grid.x
+        keep = (r >= self.inner_radius + margin) & (r <= self.outer_radius - margin)
+        return np.broadcast_to(keep[:, None], self.grid.shape)
+
+    @staticmethod
+    def comparison_region(compare) -> str:
+        return f"bins with centres at least {compare.exclude_walls:g} L from both walls"
+
+    def analysis(self, fields: dict, continuum: dict) -> dict:
+        """Exponential decay length of u_θ over R_i + L ≤ r ≤ R_i + 3L (issue 3 item 7),
+        Monte Carlo (weighted least squares on ln u_θ, with its standard error) and continuum."""
+        r = self.grid.x
+        rows = np.flatnonzero((r >= self.inner_radius + self.step - 1e-9)
+                              & (r <= self.inner_radius + 3 * self.step + 1e-9))
+        mean = fields["velocity_theta"].mean.mean(axis=1)[rows]
+        sem = np.sqrt((fields["velocity_theta"].sem ** 2).mean(axis=1)[rows] / self.grid.nz)
+        out = {"decay_length_range": [self.inner_radius + self.step,
+                                      self.inner_radius + 3 * self.step],
+               "step": self.step}
+        if len(rows) < 2 or np.any(mean <= 0):
+            out["decay_length"] = out["decay_length_sem"] = float("nan")
+        else:
+            slope, slope_se = weighted_line_slope(r[rows], np.log(mean), sem / mean)
+            out["decay_length"] = -1.0 / slope
+            out["decay_length_sem"] = slope_se / slope ** 2
+        c = continuum["velocity_theta"][rows, 0]
+        slope, _ = weighted_line_slope(r[rows], np.log(c), np.ones_like(c))
+        out["continuum_decay_length"] = -1.0 / slope
+        return out
+
+
+def weighted_line_slope(x, y, sigma):
+    """Slope of the weighted least-squares line through (x, y ± sigma), with its s.e."""
+    w = 1.0 / np.asarray(sigma) ** 2
+    xm = np.sum(w * x) / np.sum(w)
+    sxx = np.sum(w * (x - xm) ** 2)
+    slope = np.sum(w * (x - xm) * y) / sxx
+    return float(slope), float(1.0 / math.sqrt(sxx))
