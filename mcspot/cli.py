@@ -122,8 +122,11 @@ def cmd_run(args) -> int:
         signal.signal(signal.SIGTERM, previous)
     progress.close()
     counters = result.counters
-    print(f"{counters.get('spots_injected', 0)} spots, {result.steps} spot-steps in "
-          f"{result.wall_seconds:.1f} s ({result.steps / result.wall_seconds / 1e6:.1f}M spot-steps/s)")
+    parts = counters.get("walk_parts", result.steps)
+    print(f"{counters['spots']} spots, {result.steps} spot-steps"
+          + (f" ({parts} walk parts)" if parts != result.steps else "")
+          + f" in {result.wall_seconds:.1f} s ({parts / result.wall_seconds / 1e6:.1f}M "
+          + ("parts" if parts != result.steps else "spot-steps") + "/s)")
     if counters.get("spots_stuck"):
         print(f"warning: {counters['spots_stuck']} spots still inside after [walk] max_steps = "
               f"{cfg.walk.max_steps} steps were stopped", file=sys.stderr)

@@ -8,8 +8,11 @@ density (``start = "stationary"``) or uniformly, walks ``burn_in`` unrecorded sp
 then ``steps`` recorded ones.
 
 Normalisation: ``spot_density`` has mean 1 over the annulus; velocities u = −J are in units
-of the continuum solution's azimuthal speed at the inner wall, so the continuum u_θ is 1
-there (the Monte Carlo is scaled by the same number, not by its own noisy wall value).
+of the inner-wall speed of the continuum solution (the Monte Carlo is scaled by the same
+number, not by its own noisy wall value). For the seed rule that is the continuum u_θ at
+r = R_i. The slip-line rule's continuum u_θ has an integrable singularity at a rough wall
+(only α̂ is active there and p_β grows like √(r − R_i), so ∂D_rθ/∂r diverges), so its unit is
+the wall value of the outer exponential profile, extrapolated from R_i + L ≤ r ≤ R_i + 3L.
 """
 from __future__ import annotations
 
@@ -112,8 +115,14 @@ class Couette:
         fine = self.grid.refined(factor)
         r = fine.x
         sol = solve_annulus_zero_radial_flux(r, self.step_moments(r))
-        # azimuthal speed at the wall, linearly extrapolated from the first two fine cells
-        wall_speed = -(1.5 * sol.flux_theta[0] - 0.5 * sol.flux_theta[1])
+        if self.rule == "seed":
+            # azimuthal speed at the wall, linearly extrapolated from the first two fine cells
+            wall_speed = -(1.5 * sol.flux_theta[0] - 0.5 * sol.flux_theta[1])
+        else:
+            window = (r >= self.inner_radius + self.step) & (r <= self.inner_radius + 3 * self.step)
+            slope, intercept = np.polyfit(r[window] - self.inner_radius,
+                                          np.log(-sol.flux_theta[window]), 1)
+            wall_speed = math.exp(intercept)
         return sol, factor, wall_speed
 
     @property

@@ -97,7 +97,7 @@ class Silo:
     @staticmethod
     def counters(sums: RealizationSums) -> dict[str, int]:
         """Whole-number tallies of one realization, summed over the ensemble."""
-        return {"spots_injected": sums.injected, "spots_exited": sums.exited,
+        return {"spots": sums.injected, "spots_exited": sums.exited,
                 "spots_stuck": sums.stuck, "spot_steps": sums.steps}
 
     def fields(self, sums: RealizationSums) -> dict[str, np.ndarray]:

@@ -55,7 +55,7 @@ def test_result_file_layout(small_run):
             assert np.all(g["count"][()] == 6) and np.all(g["sem"][()] >= 0)
             assert f["continuum"][name].shape == g["mean"].shape
             assert "units" in g.attrs
-        assert f["run"].attrs["spots_injected"] == f["run"].attrs["spots_exited"] == 18000
+        assert f["run"].attrs["spots"] == f["run"].attrs["spots_exited"] == 18000
 
 
 def test_info_and_compare_json(small_run, run_cli):

@@ -154,3 +154,18 @@ def test_run_files_load(repo):
         cfg = config.load(os.path.join(repo, "runs", name))
         assert cfg.geometry.kind == "couette"
     assert config.load(os.path.join(repo, "runs", "couette_slipline.toml")).walk.rule == "slipline"
+
+
+def test_slipline_rule_agrees_with_its_continuum(tmp_path):
+    """The slip-line walk in 256 parts per step against the continuum with the same step
+    moments (docs/physics.md §5: fixed-length parts converge like 1/n)."""
+    cfg = config.load(assignments=BASE + ["walk.rule=slipline", "walk.substeps=256",
+                                          "run.spots=300", "couette.steps=60",
+                                          "compare.min_visits=200"])
+    path = tmp_path / "slipline.h5"
+    run(cfg, path)
+    c = compare(read_result(path))
+    assert all(f.dof >= 5 for f in c.fields), c
+    assert c.agree, c
+    a = c.analysis
+    assert abs(a["decay_length"] - a["continuum_decay_length"]) < 4 * a["decay_length_sem"]

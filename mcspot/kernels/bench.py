@@ -11,3 +11,16 @@ def draw_like_box_walk(rng, n_spots, n_steps):
     for _ in range(n_steps):
         total += rng.standard_normal() + rng.standard_normal()
     return total
+
+
+@kernel
+def draw_like_annulus_walk(rng, n_parts, normals):
+    """Two normals (seed rule) or two uniforms (slip-line rule) per walk part."""
+    total = 0.0
+    if normals:
+        for _ in range(n_parts):
+            total += rng.standard_normal() + rng.standard_normal()
+    else:
+        for _ in range(n_parts):
+            total += rng.random() + rng.random()
+    return total
