@@ -1,4 +1,4 @@
-"""Couette (annulus) walk throughput on one core, both rules, with the ψ(r) field lookup:
+"""Couette (annulus) walk throughput on one core, both rules, with the stress-field lookup:
 numba kernel, plain-NumPy reference, RNG bound; all in this one process, interleaved.
 
     python benchmarks/bench_couette.py [--spots N] [--repeats K] [--json]
@@ -7,7 +7,6 @@ Rates are walk parts (sub-steps) per second, on runs/couette.toml (16 sub-steps)
 """
 import argparse
 import json
-import math
 import os
 import time
 
@@ -17,7 +16,6 @@ from mcspot import config
 from mcspot.couette import Couette
 from mcspot.kernels.bench import draw_like_annulus_walk
 from mcspot.reference import walk_annulus as numpy_walk
-from mcspot.stress import slip_angle
 
 RUN_FILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "runs", "couette.toml")
 
@@ -29,7 +27,7 @@ def measure(spots: int, repeats: int) -> dict:
                                                        "couette.steps=50"]))
         g.walk(np.random.default_rng(0), 2)
         draw_like_annulus_walk(np.random.default_rng(0), 10, True)
-        table, r0, dr = g.psi_table
+        table, r0, dr = g.step_table
         parts = spots * g.steps * g.substeps
         best = {"numba": np.inf, "numpy": np.inf, "rng_bound": np.inf}
         for k in range(repeats):
@@ -39,8 +37,7 @@ def measure(spots: int, repeats: int) -> dict:
             x, y = g.initial_positions(np.random.default_rng(k), spots)
             t = time.perf_counter()
             numpy_walk(np.random.default_rng(k), rule, x, y, 0, g.steps, g.substeps, g.step,
-                       g.backward, g.inner_radius, g.outer_radius, table, r0, dr,
-                       math.sin(g.friction_angle), slip_angle(g.friction_angle), g.grid)
+                       g.backward, g.inner_radius, g.outer_radius, table, r0, dr, g.grid)
             best["numpy"] = min(best["numpy"], time.perf_counter() - t)
             t = time.perf_counter()
             draw_like_annulus_walk(np.random.default_rng(k), parts, rule == "seed")

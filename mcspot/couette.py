@@ -34,7 +34,7 @@ FIELDS = {
     "velocity_theta": ("inner-wall speed", "bare grain velocity, azimuthal component"),
 }
 RULES = {"seed": kernels.SEED_RULE, "slipline": kernels.SLIPLINE_RULE}
-PSI_TABLE_NODES = 4001
+STEP_TABLE_NODES = 16385
 
 
 @dataclass(frozen=True)
@@ -88,20 +88,21 @@ class Couette:
         return math.pi * (self.outer_radius ** 2 - self.inner_radius ** 2)
 
     @cached_property
-    def psi_table(self):
-        """ψ(r) on a uniform table (values, r0, spacing), shared by kernel and continuum."""
-        r = np.linspace(self.inner_radius, self.outer_radius, PSI_TABLE_NODES)
+    def step_table(self):
+        """The rule's step parameters at radii on a uniform grid (table, r0, spacing), from
+        the closed-form ψ(r); the kernel and the continuum read the same nearest node."""
+        r = np.linspace(self.inner_radius, self.outer_radius, STEP_TABLE_NODES)
         psi = couette_psi(r, self.inner_radius, self.friction_angle, self.rotation)
-        return psi, float(r[0]), float(r[1] - r[0])
+        table = kernels.annulus_step_table(RULES[self.rule], psi, math.sin(self.friction_angle),
+                                           slip_angle(self.friction_angle))
+        return table, float(r[0]), float(r[1] - r[0])
 
     def step_moments(self, radii: np.ndarray) -> np.ndarray:
         """(m_r, m_θ, C_rr, C_rθ, C_θθ) of one spot step at each radius."""
-        table, r0, dr = self.psi_table
+        table, r0, dr = self.step_table
         return kernels.annulus_moment_field(RULES[self.rule], table, r0, dr,
                                             np.ascontiguousarray(radii, dtype=float),
-                                            math.sin(self.friction_angle),
-                                            slip_angle(self.friction_angle), self.step,
-                                            self.backward, self.substeps)
+                                            self.step, self.backward, self.substeps)
 
     def drift_direction(self, radii: np.ndarray) -> np.ndarray:
         """Unit mean-step direction (d_r, d_θ) at each radius (the same for both rules)."""
@@ -147,11 +148,10 @@ class Couette:
     def walk(self, rng: np.random.Generator, n_spots: int) -> AnnulusSums:
         x, y = self.initial_positions(rng, n_spots)
         sums = np.zeros((*self.grid.shape, 3))
-        table, r0, dr = self.psi_table
+        table, r0, dr = self.step_table
         steps = kernels.walk_annulus(
             rng, RULES[self.rule], x, y, self.burn_in, self.steps, self.substeps, self.step,
             self.backward, self.inner_radius, self.outer_radius, table, r0, dr,
-            math.sin(self.friction_angle), slip_angle(self.friction_angle),
             self.credit_fraction, self.grid.x_lo, self.grid.hx, self.grid.hz, sums)
         return AnnulusSums(sums[..., 0], sums[..., 1], sums[..., 2], n_spots, steps,
                            self.substeps)

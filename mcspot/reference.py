@@ -56,46 +56,37 @@ def walk_box_seed_rule(rng, n_spots, step, drift, x_left, x_right, z_bottom, z_t
 
 
 def walk_annulus(rng, rule, x, y, burn_in, steps, substeps, step, backward, r_in, r_out,
-                 psi_table, table_r0, table_dr, sin_phi, eps, grid):
+                 table, table_r0, table_dr, grid):
     """Plain-NumPy reference of ``kernels.walk_annulus`` (midpoint crediting, all spots
-    advanced together). ``rule`` is "seed" or "slipline". Returns (sums, recorded steps)."""
+    advanced together), reading the same step table. ``rule`` is "seed" or "slipline".
+    Returns (sums, recorded steps)."""
     nr, nt = grid.shape
     sums = np.zeros((3, nr * nt))
-    nodes = table_r0 + table_dr * np.arange(psi_table.size)
     x, y = np.array(x, dtype=float), np.array(y, dtype=float)
     root = np.sqrt(substeps)
+    length, back = step / root, 0.5 * (1 - (1 - 2 * backward) / root)
     for t in range((burn_in + steps) * substeps):
         r = np.hypot(x, y)
         erx, ery = x / r, y / r
-        psi = np.interp(r, nodes, psi_table)
+        row = table[np.clip(((r - table_r0) / table_dr + 0.5).astype(np.int64), 0,
+                            len(table) - 1)]
         if rule == "seed":
-            c2, s2 = np.cos(2 * psi), np.sin(2 * psi)
-            d_r, d_t = -(1 + sin_phi * c2), -sin_phi * s2          # (σ/P) b with b = −r̂
-            norm = np.hypot(d_r, d_t)
             xi = rng.standard_normal((2, x.size))
-            s_r = step * (d_r / norm / substeps + xi[0] / root)
-            s_t = step * (d_t / norm / substeps + xi[1] / root)
+            s_r = step * (row[:, 0] / substeps + xi[0] / root)
+            s_t = step * (row[:, 1] / substeps + xi[1] / root)
         else:
-            a = np.stack([np.cos(psi - eps), np.sin(psi - eps)])
-            b = np.stack([np.cos(psi + eps), np.sin(psi + eps)])
-            ba, bb = -a[0], -b[0]                                    # b·ℓ with b = −r̂
-            a *= np.where(ba < 0, -1.0, 1.0)
-            b *= np.where(bb < 0, -1.0, 1.0)
-            p_alpha = np.abs(ba) / (np.abs(ba) + np.abs(bb))
             u = rng.random((2, x.size))
-            length = step / root
-            back = 0.5 * (1 - (1 - 2 * backward) / root)
             sense = np.where(u[1] < back, -length, length)
-            line = np.where(u[0] < p_alpha, a, b)
-            s_r, s_t = sense * line[0], sense * line[1]
+            alpha = u[0] < row[:, 4]
+            s_r = sense * np.where(alpha, row[:, 0], row[:, 2])
+            s_t = sense * np.where(alpha, row[:, 1], row[:, 3])
         dx = s_r * erx - s_t * ery
         dy = s_r * ery + s_t * erx
         if t >= burn_in * substeps:
             cx, cy = x + 0.5 * dx, y + 0.5 * dy
             rc = np.hypot(cx, cy)
-            outside = (rc > r_out) | (rc < r_in)
             folded = np.where(rc > r_out, 2 * r_out - rc, np.where(rc < r_in, 2 * r_in - rc, rc))
-            parity = np.where(outside, -1.0, 1.0)
+            parity = np.where(folded != rc, -1.0, 1.0)
             ux, uy = cx / rc, cy / rc
             ir = np.clip(((folded - grid.x_lo) / grid.hx).astype(np.int64), 0, nr - 1)
             theta = np.mod(np.arctan2(cy, cx), 2 * np.pi)

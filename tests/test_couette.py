@@ -169,3 +169,33 @@ def test_slipline_rule_agrees_with_its_continuum(tmp_path):
     assert c.agree, c
     a = c.analysis
     assert abs(a["decay_length"] - a["continuum_decay_length"]) < 4 * a["decay_length_sem"]
+
+
+@pytest.mark.parametrize("rule", ["seed", "slipline"])
+def test_numpy_reference_agrees_with_annulus_kernel(rule):
+    """Independent NumPy implementation, different random streams: every bin agrees
+    (Bonferroni over bins at a family-wise 1e-3)."""
+    from scipy import stats as sps
+
+    from mcspot.couette import AnnulusSums
+    from mcspot.reference import walk_annulus as numpy_walk
+    g = Couette.from_config(config.load(assignments=BASE + [f"walk.rule={rule}",
+                                                            "couette.steps=40"]))
+    table, r0, dr = g.step_table
+    a = ensemble(g, range(8), 300)
+    b = {name: RunningStats.empty(g.grid.shape) for name in g.FIELDS}
+    for k in range(8):
+        rng = np.random.default_rng([9, k])
+        x, y = g.initial_positions(rng, 300)
+        sums, steps = numpy_walk(rng, rule, x, y, g.burn_in, g.steps, g.substeps, g.step,
+                                 g.backward, g.inner_radius, g.outer_radius, table, r0, dr,
+                                 g.grid)
+        fields = g.fields(AnnulusSums(sums[..., 0], sums[..., 1], sums[..., 2], 300, steps,
+                                      g.substeps))
+        for name in b:
+            b[name].add(fields[name])
+    for name in g.FIELDS:
+        se = np.hypot(a[name].sem, b[name].sem)[:, 0]
+        ok = se > 0
+        z = (a[name].mean - b[name].mean)[ok, 0] / se[ok]
+        assert np.all(2 * sps.t.sf(np.abs(z), df=14) * ok.sum() > 1e-3), (name, np.abs(z).max())

@@ -4,15 +4,17 @@ No configuration objects, no I/O, no printing. Installed as ``mcspot.kernels``.
 """
 from . import bench
 from .steps import (drift_direction, mcp_drift_direction, seed_rule_moment_field,
-                    seed_rule_moments, seed_rule_step, seed_rule_substep, slipline_choice,
-                    slipline_rule_moments, slipline_rule_step, slipline_substep)
+                    seed_rule_moments, seed_rule_step, slipline_choice,
+                    slipline_moments_from_choice, slipline_rule_moments, slipline_rule_step,
+                    slipline_step_from_choice, slipline_substep)
 from .walk2d import bin_index, reflect_into, walk_box_seed_rule
-from .walk_annulus import (SEED_RULE, SLIPLINE_RULE, annulus_moment_field, annulus_step,
-                           reflect_radially, table_lookup, walk_annulus)
+from .walk_annulus import (SEED_RULE, SLIPLINE_RULE, annulus_moment_field,
+                           annulus_step_table, reflect_radially, table_row, walk_annulus)
 
 __all__ = ["drift_direction", "mcp_drift_direction", "seed_rule_moment_field",
-           "seed_rule_moments", "seed_rule_step", "seed_rule_substep", "slipline_choice",
-           "slipline_rule_moments", "slipline_rule_step", "slipline_substep",
+           "seed_rule_moments", "seed_rule_step", "slipline_choice",
+           "slipline_moments_from_choice", "slipline_rule_moments", "slipline_rule_step",
+           "slipline_step_from_choice", "slipline_substep",
            "bin_index", "reflect_into", "walk_box_seed_rule",
-           "SEED_RULE", "SLIPLINE_RULE", "annulus_moment_field", "annulus_step", "reflect_radially", "table_lookup",
-           "walk_annulus"]
+           "SEED_RULE", "SLIPLINE_RULE", "annulus_moment_field", "annulus_step_table",
+           "reflect_radially", "table_row", "walk_annulus"]

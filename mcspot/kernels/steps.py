@@ -59,16 +59,6 @@ def seed_rule_step(dx, dz, step, xi_x, xi_z):
 
 
 @kernel
-def seed_rule_substep(dx, dz, step, substeps, xi_x, xi_z):
-    """One of ``substeps`` equal parts of a seed-rule step: L (d̂ / n + ξ / √n).
-
-    n of them add up, in free space, to exactly the law of one step L (d̂ + ξ).
-    """
-    return (step * (dx / substeps + xi_x / np.sqrt(substeps)),
-            step * (dz / substeps + xi_z / np.sqrt(substeps)))
-
-
-@kernel
 def seed_rule_moments(dx, dz, step):
     """Mean m and covariance C of the seed-rule step: m = L d̂, C = L² I.
 
@@ -137,17 +127,23 @@ def slipline_choice(psi, eps, b1, b2):
 
 
 @kernel
-def slipline_rule_step(psi, eps, b1, b2, step, backward, u_line, u_sense):
-    """Slip-line rule (stochastic flow rule): a step of length L along α̂ or β̂.
+def slipline_step_from_choice(a1, a2, c1, c2, p_alpha, step, backward, u_line, u_sense):
+    """A slip-line step of length ``step`` given ``slipline_choice``'s result.
 
     ``u_line`` and ``u_sense`` are uniform on [0, 1): the first picks the line (α̂ with
     chance p_α), the second the sense: along the bias except with chance ``backward``.
     """
-    a1, a2, c1, c2, p_alpha = slipline_choice(psi, eps, b1, b2)
     sense = -step if u_sense < backward else step
     if u_line < p_alpha:
         return sense * a1, sense * a2
     return sense * c1, sense * c2
+
+
+@kernel
+def slipline_rule_step(psi, eps, b1, b2, step, backward, u_line, u_sense):
+    """Slip-line rule (stochastic flow rule): a step of length L along α̂ or β̂."""
+    a1, a2, c1, c2, p_alpha = slipline_choice(psi, eps, b1, b2)
+    return slipline_step_from_choice(a1, a2, c1, c2, p_alpha, step, backward, u_line, u_sense)
 
 
 @kernel
@@ -167,9 +163,15 @@ def slipline_rule_moments(psi, eps, b1, b2, step, backward, substeps):
     (m1, m2, C11, C12, C22).
 
     m = L (1 − 2f) Σ p_ℓ ℓ̂ = L (1 − 2f) (σ/P) b / (|b·α̂| + |b·β̂|) and
-    C = L² Σ p_ℓ ℓ̂ℓ̂ᵀ − m mᵀ / n, with f the backward fraction (docs/physics.md §1).
+    C = L² Σ p_ℓ ℓ̂ℓ̂ᵀ − m mᵀ / n, with f the backward fraction (docs/physics.md §4b).
     """
     a1, a2, c1, c2, p = slipline_choice(psi, eps, b1, b2)
+    return slipline_moments_from_choice(a1, a2, c1, c2, p, step, backward, substeps)
+
+
+@kernel
+def slipline_moments_from_choice(a1, a2, c1, c2, p, step, backward, substeps):
+    """``slipline_rule_moments`` given ``slipline_choice``'s result."""
     q = 1.0 - p
     bias = step * (1.0 - 2.0 * backward)
     m1 = bias * (p * a1 + q * c1)

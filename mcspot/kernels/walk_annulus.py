@@ -1,36 +1,44 @@
 """2D spot walks in a closed annulus R_i < r < R_o with reflecting walls (Couette cell).
 
-The stress field enters through a table of ψ(r) (the major principal stress angle from r̂,
-linearly interpolated); the bias is b = −r̂ (toward the inner wall, along ∇P). Each spot
-step is taken as ``substeps`` equal parts (1: the seed paper's walk). Each part is
-credited, like the box walk, at a point of its path: a fraction ``credit_fraction`` along it
-(0.5, the midpoint rule; 0 credits the start point, which tests use to show why not): 1/n of
-a unit of time to the occupancy and the part's displacement, in the (r̂, θ̂) frame of the
-credit point, to the flux. Walls reflect radially: r → 2R − r at fixed angle; a credit
-point beyond a wall is reflected the same way, with the radial component flipped.
+The stress field enters through a table of the rule's step parameters on a uniform grid of
+radii (``annulus_step_table``; nearest node), built once from ψ(r) with the shared
+step-distribution functions and read by the kernel and the continuum alike. The bias is
+b = −r̂ (toward the inner wall, along ∇P). Each spot step is taken as ``substeps`` equal
+parts (1: the seed paper's walk). Each part is credited, like the box walk, at a point of
+its path: a fraction ``credit_fraction`` along it (0.5, the midpoint rule; 0 credits the
+start point, which tests use to show why not): 1/n of a unit of time to the occupancy and
+the part's displacement, in the (r̂, θ̂) frame of the credit point, to the flux. Walls
+reflect radially: r → 2R − r at fixed angle; a credit point beyond a wall is reflected the
+same way, with the radial component flipped.
 """
 import numpy as np
 
 from .jit import kernel
-from .steps import (mcp_drift_direction, seed_rule_moments, seed_rule_substep, slipline_rule_moments,
-                    slipline_rule_step, slipline_substep)
+from .steps import (mcp_drift_direction, seed_rule_moments, seed_rule_step, slipline_choice,
+                    slipline_moments_from_choice, slipline_step_from_choice, slipline_substep)
 
 SEED_RULE = 0
 SLIPLINE_RULE = 1
 
 
 @kernel
-def table_lookup(table, origin, spacing, r):
-    """Linear interpolation in a table on a uniform grid, clamped at its ends."""
-    t = (r - origin) / spacing
-    last = table.shape[0] - 1
-    if t <= 0.0:
-        return table[0]
-    if t >= last:
-        return table[last]
-    i = int(t)
-    f = t - i
-    return table[i] * (1.0 - f) + table[i + 1] * f
+def annulus_step_table(rule, psi_nodes, sin_phi, eps):
+    """Per-node step parameters with b = −r̂, in the local (r̂, θ̂) frame: seed rule
+    (d_r, d_θ, 0, 0, 0); slip-line rule (α̂_r, α̂_θ, β̂_r, β̂_θ, p_α), signed along b."""
+    out = np.zeros((psi_nodes.shape[0], 5))
+    for k in range(psi_nodes.shape[0]):
+        if rule == SEED_RULE:
+            out[k, 0], out[k, 1] = mcp_drift_direction(psi_nodes[k], sin_phi, -1.0, 0.0)
+        else:
+            a1, a2, c1, c2, p = slipline_choice(psi_nodes[k], eps, -1.0, 0.0)
+            out[k, 0], out[k, 1], out[k, 2], out[k, 3], out[k, 4] = a1, a2, c1, c2, p
+    return out
+
+
+@kernel
+def table_row(table, origin, inverse_spacing, r):
+    """Index of the table node nearest to r (clamped to the table)."""
+    return min(max(int((r - origin) * inverse_spacing + 0.5), 0), table.shape[0] - 1)
 
 
 @kernel
@@ -44,19 +52,8 @@ def reflect_radially(r, r_in, r_out):
 
 
 @kernel
-def annulus_step(rule, psi, sin_phi, eps, step, backward, substeps, rng):
-    """One part of a spot step, as (radial, azimuthal) components at the spot."""
-    if rule == SEED_RULE:
-        d_r, d_t = mcp_drift_direction(psi, sin_phi, -1.0, 0.0)
-        return seed_rule_substep(d_r, d_t, step, substeps, rng.standard_normal(),
-                                 rng.standard_normal())
-    length, back = slipline_substep(step, backward, substeps)
-    return slipline_rule_step(psi, eps, -1.0, 0.0, length, back, rng.random(), rng.random())
-
-
-@kernel
 def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, backward,
-                 r_in, r_out, psi_table, table_r0, table_dr, sin_phi, eps, credit_fraction,
+                 r_in, r_out, table, table_r0, table_dr, credit_fraction,
                  bins_r0, bins_hr, bins_htheta, sums):
     """Walk each spot from (x_start[k], y_start[k]) for ``burn_in`` unrecorded and ``steps``
     recorded spot steps. ``sums[ir, itheta]`` accumulates (occupancy, ΔR_r, ΔR_θ).
@@ -65,6 +62,12 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
     nt = sums.shape[1]
     two_pi = 2.0 * np.pi
     inv_n = 1.0 / substeps
+    inv_root = 1.0 / np.sqrt(substeps)
+    inv_dr = 1.0 / table_dr
+    inv_hr = 1.0 / bins_hr
+    r_in2 = r_in * r_in
+    r_out2 = r_out * r_out
+    length, back = slipline_substep(step, backward, substeps)
     start_recording = burn_in * substeps
     total = (burn_in + steps) * substeps
     for k in range(x_start.shape[0]):
@@ -74,8 +77,16 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
             r = np.sqrt(x * x + y * y)
             erx = x / r
             ery = y / r
-            psi = table_lookup(psi_table, table_r0, table_dr, r)
-            s_r, s_t = annulus_step(rule, psi, sin_phi, eps, step, backward, substeps, rng)
+            i = table_row(table, table_r0, inv_dr, r)
+            if rule == SEED_RULE:
+                # a part is a seed-rule step of L/√n with drift d̂/√n: L (d̂/n + ξ/√n)
+                s_r, s_t = seed_rule_step(table[i, 0] * inv_root, table[i, 1] * inv_root,
+                                          step * inv_root, rng.standard_normal(),
+                                          rng.standard_normal())
+            else:
+                s_r, s_t = slipline_step_from_choice(table[i, 0], table[i, 1], table[i, 2],
+                                                     table[i, 3], table[i, 4], length, back,
+                                                     rng.random(), rng.random())
             dx = s_r * erx - s_t * ery
             dy = s_r * ery + s_t * erx
             if t >= start_recording:
@@ -85,7 +96,7 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
                 folded, parity = reflect_radially(rc, r_in, r_out)
                 ux = cx / rc
                 uy = cy / rc
-                ir = min(max(int((folded - bins_r0) / bins_hr), 0), nr - 1)
+                ir = min(max(int((folded - bins_r0) * inv_hr), 0), nr - 1)
                 it = 0
                 if nt > 1:
                     theta = np.arctan2(cy, cx)
@@ -97,28 +108,29 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
                 sums[ir, it, 2] += dy * ux - dx * uy
             x += dx
             y += dy
-            re = np.sqrt(x * x + y * y)
-            folded, _ = reflect_radially(re, r_in, r_out)
-            if folded != re:
+            e2 = x * x + y * y
+            if e2 > r_out2 or e2 < r_in2:
+                re = np.sqrt(e2)
+                folded, _ = reflect_radially(re, r_in, r_out)
                 x *= folded / re
                 y *= folded / re
     return x_start.shape[0] * steps
 
 
 @kernel
-def annulus_moment_field(rule, psi_table, table_r0, table_dr, radii, sin_phi, eps, step,
-                         backward, substeps):
+def annulus_moment_field(rule, table, table_r0, table_dr, radii, step, backward, substeps):
     """Mean and covariance of one spot step (all its parts) at each radius, in the local
     (r̂, θ̂) frame, for the continuum: shape (len(radii), 5) = m_r, m_θ, C_rr, C_rθ, C_θθ.
-    ψ comes from the same table lookup as in ``walk_annulus``."""
+    The step parameters come from the same table row as in ``walk_annulus``."""
     out = np.empty((radii.shape[0], 5))
+    inv_dr = 1.0 / table_dr
     for k in range(radii.shape[0]):
-        psi = table_lookup(psi_table, table_r0, table_dr, radii[k])
+        i = table_row(table, table_r0, inv_dr, radii[k])
         if rule == SEED_RULE:
-            d_r, d_t = mcp_drift_direction(psi, sin_phi, -1.0, 0.0)
-            m = seed_rule_moments(d_r, d_t, step)
+            m = seed_rule_moments(table[i, 0], table[i, 1], step)
         else:
-            m = slipline_rule_moments(psi, eps, -1.0, 0.0, step, backward, substeps)
+            m = slipline_moments_from_choice(table[i, 0], table[i, 1], table[i, 2],
+                                             table[i, 3], table[i, 4], step, backward, substeps)
         for j in range(5):
             out[k, j] = m[j]
     return out
