@@ -1,16 +1,15 @@
-"""Ensembles of independent realizations, run in one process or a pool of processes.
+"""Ensembles of independent realizations, run by an executor (``mcspot.executors``).
 
 Realization k draws from ``SeedSequence(seed, spawn_key=(k,))`` (what
 ``SeedSequence(seed).spawn(n)[k]`` gives), so its numbers do not depend on which process
 ran it. Results are reduced in realization order, which makes the statistics bitwise
-identical for any number of workers.
+identical for any number of workers and any executor, and lets a run continue from its
+saved statistics (resume) to the same bits as a run that was never stopped.
 """
 from __future__ import annotations
 
-import multiprocessing
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -28,6 +27,16 @@ class RunInterrupted(Exception):
         self.result = result
 
 
+class RunFailed(RunInterrupted):
+    """Raised with the ensemble finished so far when a realization failed (``failure``,
+    a ``mcspot.executors.RealizationFailed``, says which)."""
+
+    def __init__(self, result: "EnsembleResult", failure: Exception):
+        super().__init__(result)
+        self.args = (str(failure),)
+        self.failure = failure
+
+
 def realization_seed(seed: int, index: int) -> np.random.SeedSequence:
     return np.random.SeedSequence(seed, spawn_key=(index,))
 
@@ -39,6 +48,7 @@ class Realization:
     visits: np.ndarray
     counters: dict[str, int]
     seconds: float
+    seed: int = 0
 
 
 def run_realization(cfg: Config, index: int) -> Realization:
@@ -48,7 +58,7 @@ def run_realization(cfg: Config, index: int) -> Realization:
     rng = np.random.default_rng(realization_seed(cfg.run.seed, index))
     sums = geometry.walk(rng, cfg.run.spots)
     return Realization(index, geometry.fields(sums), sums.occupancy, geometry.counters(sums),
-                       time.perf_counter() - start)
+                       time.perf_counter() - start, cfg.run.seed)
 
 
 @dataclass
@@ -62,6 +72,8 @@ class EnsembleResult:
     requested: int = 0
     complete: bool = False
     per_realization_steps: list[int] = field(default_factory=list)
+    keys: list[tuple[int, int]] = field(default_factory=list)   # (seed, spawn key) each
+    stopped_by_target: bool = False
 
     @property
     def realizations(self) -> int:
@@ -79,6 +91,12 @@ class EnsembleResult:
             self.counters[key] = self.counters.get(key, 0) + int(value)
         self.compute_seconds += r.seconds
         self.per_realization_steps.append(int(r.counters["spot_steps"]))
+        self.keys.append((r.seed, r.index))
+
+    @classmethod
+    def empty(cls, geometry, requested: int = 0) -> "EnsembleResult":
+        return cls({name: RunningStats.empty(geometry.grid.shape) for name in geometry.FIELDS},
+                   np.zeros(geometry.grid.shape), requested=requested)
 
 
 def resolve_workers(workers: int) -> int:
@@ -90,55 +108,50 @@ def warm_up(cfg: Config) -> None:
     run_realization(cfg.replace(run={"spots": 1}), 0)
 
 
-def run_ensemble(cfg: Config, workers: int | None = None, progress=None) -> EnsembleResult:
-    """Run ``cfg.run.realizations`` realizations. ``progress(result)`` is called after each
-    one is reduced. On KeyboardInterrupt the finished realizations come back inside
-    ``RunInterrupted``."""
+def run_ensemble(cfg: Config, workers: int | None = None, progress=None, *, executor=None,
+                 previous: EnsembleResult | None = None, stop=None) -> EnsembleResult:
+    """Run realizations ``first_realization`` .. ``first_realization + realizations - 1``
+    on ``executor`` (default: a process pool of ``workers``, else ``[run] workers``).
+
+    ``previous``: the statistics of the first realizations of this same run (a resumed
+    run); the run continues after them. ``progress(result)`` is called after each
+    realization is reduced; ``stop(result)`` true ends the run early (adaptive stopping).
+    On KeyboardInterrupt the finished realizations come back inside ``RunInterrupted``; a
+    realization that fails ends the run with ``RunFailed``, holding the ones before it.
+    """
+    from .executors import RealizationFailed, make_executor
     n = cfg.run.realizations
-    workers = min(resolve_workers(cfg.run.workers if workers is None else workers), n)
-    geometry = make_geometry(cfg)
-    result = EnsembleResult({name: RunningStats.empty(geometry.grid.shape)
-                             for name in geometry.FIELDS},
-                            np.zeros(geometry.grid.shape), requested=n)
-    start = time.perf_counter()
-    warm_up(cfg)
-    pool = None
+    result = previous if previous is not None else EnsembleResult.empty(make_geometry(cfg))
+    result.requested = n
+    done = result.realizations
+    owned = executor is None
+    if owned:
+        count = resolve_workers(cfg.run.workers if workers is None else workers)
+        executor = make_executor("processes", max(1, min(count, n - done)))
+    start, before = time.perf_counter(), result.wall_seconds
+    first = cfg.run.first_realization
     try:
-        if workers == 1:
-            stream = (run_realization(cfg, k) for k in range(n))
-        else:
-            method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-            pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context(method),
-                                       initializer=_ignore_sigint)
-            stream = _in_order(pool, cfg, n, window=2 * workers)
-        for realization in stream:
-            result.add(realization)
-            result.wall_seconds = time.perf_counter() - start
-            if progress is not None:
-                progress(result)
+        if stop is not None and done and stop(result):
+            result.stopped_by_target = True
+        elif done < n:
+            warm_up(cfg)
+            for realization in executor.results(cfg, range(first + done, first + n)):
+                result.add(realization)
+                result.wall_seconds = before + time.perf_counter() - start
+                if progress is not None:
+                    progress(result)
+                if stop is not None and stop(result):
+                    result.stopped_by_target = True
+                    break
     except KeyboardInterrupt:
-        result.wall_seconds = time.perf_counter() - start
+        result.wall_seconds = before + time.perf_counter() - start
         raise RunInterrupted(result) from None
+    except RealizationFailed as failure:
+        result.wall_seconds = before + time.perf_counter() - start
+        raise RunFailed(result, failure) from None
     finally:
-        if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
+        if owned:
+            executor.close()
     result.complete = True
-    result.wall_seconds = time.perf_counter() - start
+    result.wall_seconds = before + time.perf_counter() - start
     return result
-
-
-def _in_order(pool, cfg: Config, n: int, window: int):
-    """Realizations 0 .. n-1 from ``pool`` in order, at most ``window`` in flight."""
-    pending = {}
-    submitted = 0
-    for k in range(n):
-        while submitted < n and len(pending) < window:
-            pending[submitted] = pool.submit(run_realization, cfg, submitted)
-            submitted += 1
-        yield pending.pop(k).result()
-
-
-def _ignore_sigint() -> None:
-    # Ctrl-C reaches the whole process group: only the parent handles it, then stops the pool.
-    import signal
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
