@@ -1,7 +1,9 @@
 """The ``mcspot`` command: a thin layer over the Python API.
 
 Exit status: 0 success; 1 ``compare`` found disagreement; 2 bad input (run file, option,
-result file); 130 interrupted (finished realizations are written, marked incomplete).
+result file, an output that exists); 3 a realization failed (the realizations before it are
+written, marked incomplete); 130 interrupted (finished realizations are written, marked
+incomplete).
 """
 from __future__ import annotations
 
@@ -19,6 +21,7 @@ from .io import ResultFileError, read_result
 
 EXIT_DISAGREE = 1
 EXIT_INPUT = 2
+EXIT_FAILED = 3
 EXIT_INTERRUPTED = 130
 
 
@@ -41,6 +44,18 @@ def _parser() -> argparse.ArgumentParser:
                    metavar="SECTION.KEY=VALUE", help="override one setting (repeatable)")
     r.add_argument("--no-figure", action="store_true", help="do not write the PNG figure")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--overwrite", action="store_true", help="replace an existing result")
+    r.add_argument("--resume", metavar="OUT.h5", help="continue an incomplete run (or a sweep "
+                   "folder) to the requested number of realizations")
+    r.add_argument("--executor", choices=("processes", "dask"), default="processes",
+                   help="where realizations run (default: a pool of --workers processes)")
+    r.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler to use (with "
+                   "--executor dask; default: a local cluster of --workers processes)")
+    r.add_argument("--target-sem", metavar="FIELD=REL", help="add realizations until the "
+                   "median relative standard error of FIELD is below REL (--realizations caps)")
+    r.add_argument("--sweep", action="append", default=[], metavar="SECTION.KEY=V1,V2,...",
+                   help="run one point per value (repeatable: all combinations) into the "
+                   "folder -o (default: RUNFILE-stem)")
 
     c = sub.add_parser("compare", help="Monte Carlo against continuum; exit 1 on disagreement")
     c.add_argument("result")
@@ -85,12 +100,7 @@ def _sigterm_as_interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def cmd_run(args) -> int:
-    from .compare import compare, format_comparison
-    from .ensemble import RunInterrupted, resolve_workers
-    from .plot import plot
-    from .run import default_output_path, run
-
+def _run_assignments(args) -> list[str]:
     assignments = list(args.assignments)
     if args.seed is not None:
         assignments.append(f"run.seed={args.seed}")
@@ -98,29 +108,153 @@ def cmd_run(args) -> int:
         assignments.append(f"run.realizations={args.realizations}")
     if args.workers is not None:
         assignments.append(f"run.workers={args.workers}")
-    cfg = load(args.run_file, assignments)
-    out = args.output or default_output_path(cfg, args.run_file)
-    workers = min(resolve_workers(cfg.run.workers), cfg.run.realizations)
-    g = cfg.geometry
-    print(f"mcspot {__version__}: {g.kind} {g.width:g} x {g.height:g} d, orifice "
-          f"{g.orifice_width:g} d, L = {cfg.spot.step:g} d, {cfg.walk.rule} rule; "
-          f"{cfg.run.realizations} realizations x {cfg.run.spots} spots, seed {cfg.run.seed}, "
-          f"{workers} worker{'s' if workers > 1 else ''}")
-    progress = _Progress(cfg.run.realizations, args.quiet)
-    previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+    assignments += [f"run.{key}={json.dumps(value)}" for key, value in _target(args).items()]
+    return assignments
+
+
+def _target(args) -> dict:
+    """``--target-sem FIELD=REL`` as [run] settings."""
+    if args.target_sem is None:
+        return {}
+    field, _, rel = args.target_sem.partition("=")
     try:
-        result = run(cfg, out, progress=progress)
-    except RunInterrupted as stop:
-        progress.close()
-        done = stop.result.realizations
-        if done:
-            print(f"interrupted: {done} of {cfg.run.realizations} realizations finished and "
-                  f"written to {out} (marked incomplete)", file=sys.stderr)
-        else:
-            print("interrupted before any realization finished; nothing written", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return {"target_field": field, "target_rel_sem": float(rel)}
+    except ValueError:
+        raise ConfigError(f"--target-sem {args.target_sem!r}: must look like FIELD=REL, "
+                          f"e.g. velocity_z=0.01") from None
+
+
+def _executor(args, cfg):
+    from .ensemble import resolve_workers
+    from .executors import make_executor
+    workers = min(resolve_workers(cfg.run.workers), cfg.run.realizations)
+    return make_executor(args.executor, workers, args.scheduler)
+
+
+def cmd_run(args) -> int:
+    from .config import load_raw
+    from .io import read_result
+    from .run import default_output_path
+    from .sweep import expand, is_sweep_folder
+
+    if args.resume and (args.run_file or args.output or args.assignments or args.sweep
+                        or args.seed is not None):
+        raise ConfigError(f"--resume {args.resume}: takes its settings from the file; only "
+                          f"--realizations, --workers, --target-sem and the executor may be given")
+    if args.resume and is_sweep_folder(args.resume):
+        return _run_sweep(args, args.resume, None)
+    if args.resume:
+        cfg = resume_config_of(read_result(args.resume).config, args)
+        return _run_one(args, cfg, args.resume, resume=True)
+    points = expand(load_raw(args.run_file, _run_assignments(args)), args.sweep)
+    if len(points) > 1 or args.sweep:
+        folder = args.output or os.path.splitext(os.path.basename(args.run_file or "sweep"))[0]
+        return _run_sweep(args, folder, points)
+    cfg = points[0][1]
+    return _run_one(args, cfg, args.output or default_output_path(cfg, args.run_file))
+
+
+def _run_sweep(args, folder, points) -> int:
+    """Run the points of a sweep into ``folder`` (``points`` None: resume the sweep there)."""
+    from .sweep import is_sweep_folder, new_index, read_index, write_index
+    if points is None:
+        index = read_index(folder)
+    else:
+        if is_sweep_folder(folder) and not args.overwrite:
+            raise ResultFileError(f"{folder}: holds a sweep already; pass --overwrite to "
+                                  f"replace it, or --resume {folder} to continue it")
+        try:
+            os.makedirs(folder, exist_ok=True)
+        except OSError as exc:
+            raise ResultFileError(f"{folder}: cannot make the sweep folder: "
+                                  f"{exc.strerror or exc}") from None
+        index = new_index(points)
+        for entry, (_, cfg) in zip(index["points"], points):
+            entry["config_obj"] = cfg
+    write_index(folder, index)
+    entries = index["points"]
+    print(f"sweep of {len(entries)} points over {', '.join(index['axes'])} into {folder}")
+    status = 0
+    executor = _executor(args, entries[0]["config_obj"]) if entries else None
+    try:
+        for i, entry in enumerate(entries):
+            cfg, out = entry["config_obj"], os.path.join(folder, entry["file"])
+            if points is None:
+                cfg = resume_config_of(cfg, args)
+            label = ", ".join(f"{k}={v}" for k, v in entry["values"].items())
+            if entry["status"] == "complete" and cfg.run.realizations <= entry["realizations"]:
+                print(f"point {i} ({label}): complete, {entry['realizations']} realizations")
+                continue
+            print(f"point {i} ({label}): {out}")
+            resume = points is None and os.path.exists(out)
+            code = _run_one(args, cfg, out, resume=resume, executor=executor)
+            entry["status"] = {0: "complete", EXIT_FAILED: "failed",
+                               EXIT_INTERRUPTED: "incomplete"}[code]
+            if os.path.exists(out):
+                entry["realizations"] = int(read_result(out).attrs["realizations"])
+            write_index(folder, index)
+            if code == EXIT_INTERRUPTED:
+                return code
+            status = status or code
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        if executor is not None:
+            executor.close()
+    print(f"wrote {os.path.join(folder, 'index.json')}")
+    return status
+
+
+def resume_config_of(cfg, args):
+    """A stored configuration with what a resumed run may change."""
+    run = {k: v for k, v in (("realizations", args.realizations), ("workers", args.workers))
+           if v is not None}
+    return cfg.replace(run={**run, **_target(args)})
+
+
+def _run_one(args, cfg, out, resume=False, executor=None) -> int:
+    """Run one configuration to ``out`` and print what the user needs; the exit status."""
+    from .compare import compare, format_comparison
+    from .ensemble import RunFailed, RunInterrupted
+    from .plot import plot
+    from .run import run
+
+    g = cfg.geometry
+    own = executor is None
+    if own:
+        executor = _executor(args, cfg)
+    try:
+        workers = executor.workers
+        print(f"mcspot {__version__}: {g.kind} {g.width:g} x {g.height:g} d, orifice "
+              f"{g.orifice_width:g} d, L = {cfg.spot.step:g} d, {cfg.walk.rule} rule; "
+              f"{cfg.run.realizations} realizations x {cfg.run.spots} spots, seed "
+              f"{cfg.run.seed}, {workers} {'dask ' if executor.name == 'dask' else ''}"
+              f"worker{'s' if workers > 1 else ''}")
+        if resume:
+            print(f"resuming {out}: {int(read_result(out).attrs['realizations'])} realizations "
+                  f"done")
+        progress = _Progress(cfg.run.realizations, args.quiet)
+        previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+        try:
+            result = run(cfg, out, progress=progress, executor=executor, resume=resume,
+                         overwrite=args.overwrite)
+        except RunInterrupted as stop:
+            progress.close()
+            done = stop.result.realizations
+            if isinstance(stop, RunFailed):
+                print(f"mcspot: error: {stop.failure}", file=sys.stderr)
+            what = "failed" if isinstance(stop, RunFailed) else "interrupted"
+            if done:
+                print(f"{what}: {done} of {cfg.run.realizations} realizations finished and "
+                      f"written to {out} (marked incomplete; mcspot run --resume {out} "
+                      f"continues it)", file=sys.stderr)
+            else:
+                print(f"{what} before any realization finished; nothing written",
+                      file=sys.stderr)
+            return EXIT_FAILED if isinstance(stop, RunFailed) else EXIT_INTERRUPTED
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+    finally:
+        if own:
+            executor.close()
     progress.close()
     counters = result.counters
     print(f"{counters.get('spots_injected', 0)} spots, {result.steps} spot-steps in "
@@ -128,8 +262,15 @@ def cmd_run(args) -> int:
     if counters.get("spots_stuck"):
         print(f"warning: {counters['spots_stuck']} spots still inside after [walk] max_steps = "
               f"{cfg.walk.max_steps} steps were stopped", file=sys.stderr)
-    print(f"wrote {out}")
     saved = read_result(out)
+    if cfg.run.target_field:
+        r = saved.run
+        state = (f"reached after {result.realizations} realizations" if r["target_reached"]
+                 else f"NOT reached: the cap of {cfg.run.realizations} realizations came first")
+        print(f"target median relative s.e. of {cfg.run.target_field} < "
+              f"{cfg.run.target_rel_sem:g}: {float(r['median_relative_sem']):.4g}, {state}; "
+              f"figure of merit 1/(rel_err^2 t) = {float(r['figure_of_merit']):.4g} /s")
+    print(f"wrote {out}")
     if cfg.output.figure and not args.no_figure:
         figure = _figure_path(out)
         plot(saved, figure)

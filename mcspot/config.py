@@ -29,11 +29,12 @@ DEFAULTS: dict[str, dict[str, Any]] = {
     "walk": {"rule": "seed", "max_steps": 100_000},
     "flow": {"discharge": 1.0},
     "grid": {"spacing": 2.0},
-    "run": {"realizations": 64, "spots": 1_000_000, "seed": 2026, "workers": 0},
+    "run": {"realizations": 64, "spots": 1_000_000, "seed": 2026, "workers": 0,
+            "first_realization": 0, "target_field": "", "target_rel_sem": 0.0},
     "continuum": {"refine": 0},
     "compare": {"significance": 1e-3, "exclude_bottom": 5.0, "exclude_top": 4.0,
                 "min_visits": 1000},
-    "output": {"path": "", "figure": True},
+    "output": {"path": "", "figure": True, "checkpoint_seconds": 5.0},
 }
 
 GEOMETRY_KINDS = ("silo",)
@@ -70,6 +71,11 @@ SCHEMA: dict[str, dict[str, tuple[type, Any, str]]] = {
         "spots": (int, _positive, "an integer >= 1 (spots per realization)"),
         "seed": (int, _non_negative, "an integer >= 0"),
         "workers": (int, _non_negative, "an integer >= 0 (0: one per core)"),
+        "first_realization": (int, _non_negative, "an integer >= 0 (spawn key of the first "
+                              "realization)"),
+        "target_field": (str, lambda v: True, "a field name, or \"\" for no target"),
+        "target_rel_sem": (float, lambda v: 0 <= v < 1, "a relative standard error in [0, 1) "
+                           "(0: no target)"),
     },
     "continuum": {"refine": (int, _non_negative, "an integer >= 0 (0: automatic)")},
     "compare": {
@@ -81,6 +87,8 @@ SCHEMA: dict[str, dict[str, tuple[type, Any, str]]] = {
     "output": {
         "path": (str, lambda v: True, "a file path"),
         "figure": (bool, lambda v: True, "true or false"),
+        "checkpoint_seconds": (float, _non_negative, "seconds >= 0 between checkpoint writes "
+                               "(0: after every realization)"),
     },
 }
 
@@ -121,6 +129,9 @@ class RunConfig:
     spots: int
     seed: int
     workers: int
+    first_realization: int
+    target_field: str
+    target_rel_sem: float
 
 
 @dataclass(frozen=True)
@@ -140,6 +151,7 @@ class CompareConfig:
 class OutputConfig:
     path: str
     figure: bool
+    checkpoint_seconds: float
 
 
 @dataclass(frozen=True)
@@ -244,6 +256,11 @@ def _check_consistency(c: Config) -> None:
         if c.grid.spacing > extent:
             raise ConfigError(f"[grid] spacing = {_fmt(c.grid.spacing)}: must not exceed "
                               f"[geometry] {name} = {_fmt(extent)}")
+    r = c.run
+    if bool(r.target_field) != (r.target_rel_sem > 0):
+        raise ConfigError(f"[run] target_field = {_fmt(r.target_field)}, target_rel_sem = "
+                          f"{_fmt(r.target_rel_sem)}: give both (a field and a relative "
+                          f"standard error > 0) or neither")
 
 
 def from_dict(raw: dict) -> Config:
@@ -291,10 +308,29 @@ def read_run_file(path: str | os.PathLike) -> dict:
 
 def load(run_file: str | os.PathLike | None = None, assignments: list[str] = ()) -> Config:
     """Defaults, then the run file (if any), then ``section.key=value`` assignments."""
+    return from_dict(load_raw(run_file, assignments))
+
+
+def load_raw(run_file: str | os.PathLike | None = None, assignments: list[str] = ()) -> dict:
+    """What ``load`` validates: the layered settings as a nested dict (keys checked)."""
     raw = copy.deepcopy(DEFAULTS)
     if run_file is not None:
         raw = merge(raw, read_run_file(run_file))
     for text in assignments:
         section, key, value = parse_assignment(text)
         raw = merge(raw, {section: {key: value}})
-    return from_dict(raw)
+    return raw
+
+
+def differences(a: Config, b: Config, ignore: dict[str, tuple[str, ...]] = {}) -> list[str]:
+    """The ``section.key`` names whose values differ between ``a`` and ``b``, without the
+    ``ignore``d keys of each section (an empty tuple ignores the whole section)."""
+    da, db = a.to_dict(), b.to_dict()
+    out = []
+    for section in SCHEMA:
+        skip = ignore.get(section)
+        if skip == ():
+            continue
+        out += [f"{section}.{key}" for key in SCHEMA[section]
+                if key not in (skip or ()) and da[section][key] != db[section][key]]
+    return out

@@ -13,7 +13,15 @@ Layout (schema 1)::
     /counts/visits          spot-step midpoints credited to each bin, all realizations
     /continuum/<name>       continuum prediction on the same grid
     /continuum/source_offset/<name>   its response to an effective source offset δ (per step)
-    /run                    spawn_keys, steps per realization; attrs: spot and step counts, times
+    /run                    spawn_keys and realization_seeds (realization i used
+                            SeedSequence(realization_seeds[i], spawn_key=spawn_keys[i])),
+                            steps per realization; attrs: spot and step counts (their names
+                            in "counters"), times, and where it applies the failed
+                            realization, the adaptive target, the merged files
+
+Every dataset carries a Fletcher-32 checksum, so damaged data is an error on reading, not
+wrong numbers. A file with ``complete`` false is a checkpoint: its statistics are those of
+the realizations in spawn_keys, and ``mcspot run --resume`` continues it.
 """
 from __future__ import annotations
 
@@ -26,7 +34,7 @@ import h5py
 import numpy as np
 
 from . import SCHEMA_VERSION, __version__
-from .config import Config, ConfigError, from_dict
+from .config import DEFAULTS, Config, ConfigError, from_dict, merge
 from .grid import Grid
 from .stats import RunningStats
 
@@ -61,6 +69,10 @@ class ResultFile:
     attrs: dict
 
 
+def _dataset(group, name, data):
+    return group.create_dataset(name, data=data, fletcher32=True)
+
+
 def _attach(dataset, grid_group):
     for dim, axis in enumerate(grid_group.attrs["axes"]):
         dataset.dims[dim].attach_scale(grid_group[axis])
@@ -71,8 +83,9 @@ def write_result(path, cfg: Config, grid: Grid, stats: dict[str, RunningStats],
                  field_meta: dict[str, tuple[str, str]], visits: np.ndarray,
                  continuum: dict[str, np.ndarray], continuum_attrs: dict,
                  source_offset_response: dict[str, np.ndarray], run_attrs: dict, spawn_keys: np.ndarray, steps_per_realization,
-                 complete: bool) -> None:
-    """Write a result file atomically: into ``path.tmp-PID``, then renamed to ``path``."""
+                 complete: bool, realization_seeds=None) -> None:
+    """Write a result file atomically: into ``path.tmp-PID``, then renamed to ``path``.
+    ``realization_seeds``: the master seed of each realization (default: ``[run] seed``)."""
     path = os.fspath(path)
     directory = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(directory):
@@ -96,11 +109,11 @@ def write_result(path, cfg: Config, grid: Grid, stats: dict[str, RunningStats],
             first, second = grid.axes
             for axis, centres, edges in ((first, grid.x, grid.x_edges),
                                          (second, grid.z, grid.z_edges)):
-                d = g.create_dataset(axis, data=centres)
+                d = _dataset(g, axis, centres)
                 d.make_scale(axis)
                 d.attrs["units"] = "rad" if axis == "theta" else "d"
                 d.attrs["description"] = f"bin centres along {axis}"
-                e = g.create_dataset(f"{axis}_edges", data=edges)
+                e = _dataset(g, f"{axis}_edges", edges)
                 e.attrs["units"] = "d"
             fg = f.create_group("fields")
             for name, s in stats.items():
@@ -111,16 +124,16 @@ def write_result(path, cfg: Config, grid: Grid, stats: dict[str, RunningStats],
                 for key, data in (("mean", s.mean), ("sem", s.sem),
                                   ("count", np.full(s.mean.shape, s.count, dtype=np.int64)),
                                   ("m2", s.m2)):
-                    _attach(group.create_dataset(key, data=data), g)
+                    _attach(_dataset(group, key, data), g)
             c = f.create_group("counts")
-            d = c.create_dataset("visits", data=visits)
+            d = _dataset(c, "visits", visits)
             d.attrs["description"] = "spot-step midpoints credited to each bin, all realizations"
             _attach(d, g)
             cg = f.create_group("continuum")
             for key, value in continuum_attrs.items():
                 cg.attrs[key] = value
             for name, data in continuum.items():
-                d = cg.create_dataset(name, data=data)
+                d = _dataset(cg, name, data)
                 if name in field_meta:
                     d.attrs["units"] = field_meta[name][0]
                 _attach(d, g)
@@ -129,13 +142,17 @@ def write_result(path, cfg: Config, grid: Grid, stats: dict[str, RunningStats],
                 sg.attrs["description"] = ("change of each continuum field per step of "
                                            "effective source offset (docs/physics.md)")
                 for name, data in source_offset_response.items():
-                    _attach(sg.create_dataset(name, data=data), g)
+                    _attach(_dataset(sg, name, data), g)
             r = f.create_group("run")
             for key, value in run_attrs.items():
                 r.attrs[key] = value
-            r.create_dataset("spawn_keys", data=np.asarray(spawn_keys, dtype=np.int64))
-            r.create_dataset("steps_per_realization",
-                             data=np.asarray(steps_per_realization, dtype=np.int64))
+            keys = np.asarray(spawn_keys, dtype=np.int64)
+            _dataset(r, "spawn_keys", keys)
+            if realization_seeds is None:
+                realization_seeds = np.full(len(keys), cfg.run.seed)
+            _dataset(r, "realization_seeds", np.asarray(realization_seeds, dtype=np.int64))
+            _dataset(r, "steps_per_realization",
+                     np.asarray(steps_per_realization, dtype=np.int64))
         os.replace(tmp, path)
     except OSError as exc:
         _remove_quietly(tmp)
@@ -171,7 +188,8 @@ def read_result(path) -> ResultFile:
             if schema > SCHEMA_VERSION:
                 raise ResultFileError(f"{path}: schema version {schema} is newer than this "
                                       f"mcspot ({__version__}) reads ({SCHEMA_VERSION}); upgrade mcspot")
-            cfg = from_dict(json.loads(f.attrs["config_json"]))
+            # keys added since the file was written take their defaults
+            cfg = from_dict(merge(DEFAULTS, json.loads(f.attrs["config_json"])))
             axes = tuple(str(a) for a in f["grid"].attrs["axes"])
             x_edges, z_edges = f[f"grid/{axes[0]}_edges"][()], f[f"grid/{axes[1]}_edges"][()]
             grid = Grid(float(x_edges[0]), float(x_edges[-1]), float(z_edges[0]),
@@ -189,6 +207,9 @@ def read_result(path) -> ResultFile:
                               f["counts/visits"][()],
                               {**dict(f["run"].attrs),
                                "spawn_keys": f["run/spawn_keys"][()],
+                               "realization_seeds": f["run"].get(
+                                   "realization_seeds",
+                                   np.full(len(f["run/spawn_keys"]), cfg.run.seed))[()],
                                "steps_per_realization": f["run/steps_per_realization"][()]},
                               dict(f.attrs))
     except ResultFileError:
