@@ -62,6 +62,21 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--significance", type=float, help="override [compare] significance")
     c.add_argument("--json", action="store_true", help="machine-readable output")
 
+    m = sub.add_parser("merge", help="combine runs of one configuration made with different "
+                       "seeds (exact statistics merge)")
+    m.add_argument("results", nargs="+", metavar="RESULT")
+    m.add_argument("-o", "--output", required=True, help="merged result file")
+    m.add_argument("--overwrite", action="store_true", help="replace an existing output")
+
+    b = sub.add_parser("bench", help="throughput of the kernels against the NumPy reference "
+                       "and the RNG bound, and the speed-up from 1 to 2 workers")
+    b.add_argument("--spots", type=int, default=100_000, help="spots per kernel measurement")
+    b.add_argument("--repeats", type=int, default=3, help="best of this many")
+    b.add_argument("--realizations", type=int, default=8,
+                   help="realizations per scaling measurement")
+    b.add_argument("--dask", action="store_true", help="also measure a dask local cluster")
+    b.add_argument("--json", action="store_true", help="machine-readable output")
+
     pl = sub.add_parser("plot", help="draw the figure of a result file")
     pl.add_argument("result")
     pl.add_argument("-o", "--output", help="PNG file (default: RESULT with .png)")
@@ -288,6 +303,27 @@ def cmd_compare(args) -> int:
     return 0 if c.agree else EXIT_DISAGREE
 
 
+def cmd_merge(args) -> int:
+    from .merge import merge_files
+    merged = merge_files(args.results, args.output, args.overwrite)
+    seeds = sorted({seed for seed, _ in merged.keys})
+    print(f"merged {len(args.results)} files: {merged.realizations} realizations (seed"
+          f"{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}), "
+          f"{merged.steps} spot-steps")
+    print(f"wrote {args.output}")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from .bench import format_bench, measure
+    for name in ("spots", "repeats", "realizations"):
+        if getattr(args, name) < 1:
+            raise ConfigError(f"--{name} {getattr(args, name)}: must be an integer >= 1")
+    r = measure(args.spots, args.repeats, args.realizations, args.dask)
+    print(json.dumps(r, indent=2) if args.json else format_bench(r))
+    return 0
+
+
 def cmd_plot(args) -> int:
     from .plot import plot
     result = read_result(args.result)
@@ -344,7 +380,8 @@ def cmd_info(args) -> int:
     return 0
 
 
-COMMANDS = {"run": cmd_run, "compare": cmd_compare, "plot": cmd_plot, "info": cmd_info}
+COMMANDS = {"run": cmd_run, "compare": cmd_compare, "merge": cmd_merge, "bench": cmd_bench,
+            "plot": cmd_plot, "info": cmd_info}
 
 
 def main(argv=None) -> int:

@@ -51,8 +51,22 @@ class Realization:
     seed: int = 0
 
 
+FAULT_ENV = "MCSPOT_FAULT"
+
+
+def _injected_fault(index: int) -> None:
+    """``MCSPOT_FAULT=K:exit`` makes the process running realization K die, ``K:raise``
+    makes it raise: how the tests exercise the crash handling of the executors."""
+    fault = os.environ.get(FAULT_ENV, "")
+    if fault.partition(":")[0] == str(index):
+        if fault.endswith(":exit"):
+            os._exit(70)
+        raise RuntimeError(f"fault injected by {FAULT_ENV}={fault}")
+
+
 def run_realization(cfg: Config, index: int) -> Realization:
     """One realization: ``cfg.run.spots`` spots walked with the realization's own stream."""
+    _injected_fault(index)
     start = time.perf_counter()
     geometry = make_geometry(cfg)
     rng = np.random.default_rng(realization_seed(cfg.run.seed, index))

@@ -18,6 +18,7 @@ worker once on another worker, and a second death is reported as failure.
 """
 from __future__ import annotations
 
+import logging
 import multiprocessing
 import os
 import signal
@@ -169,9 +170,10 @@ class DaskExecutor(SerialExecutor):
                     raise ConfigError(f"--scheduler {scheduler!r}: cannot use this dask "
                                       f"scheduler ({_describe(exc)})") from None
             else:
+                # any free port for the dashboard: two clusters on one machine do not clash
                 self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
-                                            processes=True, dashboard_address=None,
-                                            env=dict(PINNED_ENV))
+                                            processes=True, dashboard_address=":0",
+                                            silence_logs=logging.ERROR, env=dict(PINNED_ENV))
                 self.client = Client(self.cluster)
         self.workers = sum(self.client.nthreads().values())
 
