@@ -3,8 +3,9 @@
 The precision of a field is the median, over the bins that ``compare`` uses (away from the
 boundary layers, with at least ``[compare] min_visits`` credits, and a nonzero mean), of the
 relative standard error sem/|mean|. The run stops after the first realization that brings it
-below ``[run] target_rel_sem``, so an adaptive run that stopped after n realizations holds
-the same bits as a fixed run of n. The figure of merit 1/(rel_err² · time) is the
+below ``[run] target_rel_sem``, but not before ``MIN_REALIZATIONS``: the standard error of
+a few realizations is itself too uncertain (by 1/sqrt(2(n-1)), 24 % at n = 10) to stop on.
+An adaptive run that stopped after n realizations holds the same bits as a fixed run of n. The figure of merit 1/(rel_err² · time) is the
 precision bought per second: it does not depend on how long the run was.
 """
 from __future__ import annotations
@@ -13,6 +14,8 @@ import numpy as np
 
 from .config import Config, ConfigError
 from .stats import RunningStats
+
+MIN_REALIZATIONS = 10
 
 
 def median_relative_sem(stats: RunningStats, region: np.ndarray) -> float:
@@ -45,4 +48,4 @@ class Target:
         return median_relative_sem(result.stats[self.field], region)
 
     def __call__(self, result) -> bool:
-        return self.precision(result) < self.rel_sem
+        return result.realizations >= MIN_REALIZATIONS and self.precision(result) < self.rel_sem

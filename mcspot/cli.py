@@ -333,6 +333,16 @@ def cmd_plot(args) -> int:
     return 0
 
 
+# what a run records beyond its tallies, and how ``info`` says it
+RUN_NOTES = {
+    "failure": "FAILED: {failure}",
+    "target": "target {target}: median relative s.e. {median_relative_sem:.4g}, reached "
+              "{target_reached}; figure of merit 1/(rel_err^2 t) = {figure_of_merit:.4g} /s",
+}
+NOTED = ("failure", "failed_realization", "failed_seed", "target", "median_relative_sem",
+         "target_reached", "figure_of_merit")
+
+
 def _info(result) -> dict:
     a = result.attrs
     fields = {}
@@ -350,6 +360,7 @@ def _info(result) -> dict:
                      result.grid.axes[1]: [result.grid.z_lo, result.grid.z_hi]},
             "run": {k: (v.item() if hasattr(v, "item") else v) for k, v in result.run.items()
                     if np.ndim(v) == 0},
+            "merged_from": [str(p) for p in result.run.get("merged_from", [])],
             "config": result.config.to_dict(), "fields": fields,
             "continuum": sorted(result.continuum)}
 
@@ -370,9 +381,15 @@ def cmd_info(args) -> int:
     print(f"  grid {gr['shape'][0]} x {gr['shape'][1]} bins over {a} in [{gr[a][0]:g}, "
           f"{gr[a][1]:g}], {b} in [{gr[b][0]:g}, {gr[b][1]:g}]")
     run = info["run"]
+    described = ("compute_seconds", "wall_seconds", *NOTED)
     tallies = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in run.items()
-                        if k not in ("compute_seconds", "wall_seconds"))
+                        if k not in described)
     print(f"  {tallies}; {run.get('wall_seconds', float('nan')):.1f} s")
+    for key, text in RUN_NOTES.items():
+        if key in run:
+            print(f"  {text.format(**run)}")
+    if info["merged_from"]:
+        print(f"  merged from {', '.join(info['merged_from'])}")
     for name, f in info["fields"].items():
         print(f"  {name:<13} [{f['units']}] range {f['min']:.4g} .. {f['max']:.4g}, "
               f"median s.e. {f['median_sem']:.3g}")

@@ -26,6 +26,7 @@ the realizations in spawn_keys, and ``mcspot run --resume`` continues it.
 from __future__ import annotations
 
 import datetime
+import io
 import json
 import os
 from dataclasses import dataclass
@@ -85,74 +86,82 @@ def write_result(path, cfg: Config, grid: Grid, stats: dict[str, RunningStats],
                  source_offset_response: dict[str, np.ndarray], run_attrs: dict, spawn_keys: np.ndarray, steps_per_realization,
                  complete: bool, realization_seeds=None) -> None:
     """Write a result file atomically: into ``path.tmp-PID``, then renamed to ``path``.
-    ``realization_seeds``: the master seed of each realization (default: ``[run] seed``)."""
+    ``realization_seeds``: the master seed of each realization (default: ``[run] seed``).
+
+    The file is built in memory and then written with plain file I/O, so that a full disk
+    is an ordinary ``OSError`` (HDF5 itself does not recover cleanly from failed writes)."""
     path = os.fspath(path)
     directory = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(directory):
         raise ResultFileError(f"{path}: cannot write, folder {directory!r} does not exist")
+    image = io.BytesIO()
+    with h5py.File(image, "w") as f:
+        f.attrs["program"] = PROGRAM
+        f.attrs["mcspot_version"] = __version__
+        f.attrs["schema_version"] = SCHEMA_VERSION
+        f.attrs["config_json"] = cfg.to_json()
+        f.attrs["seed"] = cfg.run.seed
+        f.attrs["realizations"] = next(iter(stats.values())).count
+        f.attrs["realizations_requested"] = cfg.run.realizations
+        f.attrs["complete"] = bool(complete)
+        f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
+        f.attrs["length_unit"] = "grain diameter d"
+        f.attrs["time_unit"] = "spot step"
+        g = f.create_group("grid")
+        g.attrs["axes"] = list(grid.axes)
+        first, second = grid.axes
+        for axis, centres, edges in ((first, grid.x, grid.x_edges),
+                                     (second, grid.z, grid.z_edges)):
+            d = _dataset(g, axis, centres)
+            d.make_scale(axis)
+            d.attrs["units"] = "rad" if axis == "theta" else "d"
+            d.attrs["description"] = f"bin centres along {axis}"
+            e = _dataset(g, f"{axis}_edges", edges)
+            e.attrs["units"] = "d"
+        fg = f.create_group("fields")
+        for name, s in stats.items():
+            units, description = field_meta[name]
+            group = fg.create_group(name)
+            group.attrs["units"] = units
+            group.attrs["description"] = description
+            for key, data in (("mean", s.mean), ("sem", s.sem),
+                              ("count", np.full(s.mean.shape, s.count, dtype=np.int64)),
+                              ("m2", s.m2)):
+                _attach(_dataset(group, key, data), g)
+        c = f.create_group("counts")
+        d = _dataset(c, "visits", visits)
+        d.attrs["description"] = "spot-step midpoints credited to each bin, all realizations"
+        _attach(d, g)
+        cg = f.create_group("continuum")
+        for key, value in continuum_attrs.items():
+            cg.attrs[key] = value
+        for name, data in continuum.items():
+            d = _dataset(cg, name, data)
+            if name in field_meta:
+                d.attrs["units"] = field_meta[name][0]
+            _attach(d, g)
+        if source_offset_response:
+            sg = cg.create_group("source_offset")
+            sg.attrs["description"] = ("change of each continuum field per step of "
+                                       "effective source offset (docs/physics.md)")
+            for name, data in source_offset_response.items():
+                _attach(_dataset(sg, name, data), g)
+        r = f.create_group("run")
+        for key, value in run_attrs.items():
+            r.attrs[key] = value
+        keys = np.asarray(spawn_keys, dtype=np.int64)
+        _dataset(r, "spawn_keys", keys)
+        if realization_seeds is None:
+            realization_seeds = np.full(len(keys), cfg.run.seed)
+        _dataset(r, "realization_seeds", np.asarray(realization_seeds, dtype=np.int64))
+        _dataset(r, "steps_per_realization",
+                 np.asarray(steps_per_realization, dtype=np.int64))
     tmp = f"{path}.tmp-{os.getpid()}"
     try:
-        with h5py.File(tmp, "w") as f:
-            f.attrs["program"] = PROGRAM
-            f.attrs["mcspot_version"] = __version__
-            f.attrs["schema_version"] = SCHEMA_VERSION
-            f.attrs["config_json"] = cfg.to_json()
-            f.attrs["seed"] = cfg.run.seed
-            f.attrs["realizations"] = next(iter(stats.values())).count
-            f.attrs["realizations_requested"] = cfg.run.realizations
-            f.attrs["complete"] = bool(complete)
-            f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
-            f.attrs["length_unit"] = "grain diameter d"
-            f.attrs["time_unit"] = "spot step"
-            g = f.create_group("grid")
-            g.attrs["axes"] = list(grid.axes)
-            first, second = grid.axes
-            for axis, centres, edges in ((first, grid.x, grid.x_edges),
-                                         (second, grid.z, grid.z_edges)):
-                d = _dataset(g, axis, centres)
-                d.make_scale(axis)
-                d.attrs["units"] = "rad" if axis == "theta" else "d"
-                d.attrs["description"] = f"bin centres along {axis}"
-                e = _dataset(g, f"{axis}_edges", edges)
-                e.attrs["units"] = "d"
-            fg = f.create_group("fields")
-            for name, s in stats.items():
-                units, description = field_meta[name]
-                group = fg.create_group(name)
-                group.attrs["units"] = units
-                group.attrs["description"] = description
-                for key, data in (("mean", s.mean), ("sem", s.sem),
-                                  ("count", np.full(s.mean.shape, s.count, dtype=np.int64)),
-                                  ("m2", s.m2)):
-                    _attach(_dataset(group, key, data), g)
-            c = f.create_group("counts")
-            d = _dataset(c, "visits", visits)
-            d.attrs["description"] = "spot-step midpoints credited to each bin, all realizations"
-            _attach(d, g)
-            cg = f.create_group("continuum")
-            for key, value in continuum_attrs.items():
-                cg.attrs[key] = value
-            for name, data in continuum.items():
-                d = _dataset(cg, name, data)
-                if name in field_meta:
-                    d.attrs["units"] = field_meta[name][0]
-                _attach(d, g)
-            if source_offset_response:
-                sg = cg.create_group("source_offset")
-                sg.attrs["description"] = ("change of each continuum field per step of "
-                                           "effective source offset (docs/physics.md)")
-                for name, data in source_offset_response.items():
-                    _attach(_dataset(sg, name, data), g)
-            r = f.create_group("run")
-            for key, value in run_attrs.items():
-                r.attrs[key] = value
-            keys = np.asarray(spawn_keys, dtype=np.int64)
-            _dataset(r, "spawn_keys", keys)
-            if realization_seeds is None:
-                realization_seeds = np.full(len(keys), cfg.run.seed)
-            _dataset(r, "realization_seeds", np.asarray(realization_seeds, dtype=np.int64))
-            _dataset(r, "steps_per_realization",
-                     np.asarray(steps_per_realization, dtype=np.int64))
+        with open(tmp, "wb") as fh:
+            fh.write(image.getbuffer())
+            fh.flush()
+            os.fsync(fh.fileno())
         os.replace(tmp, path)
     except OSError as exc:
         _remove_quietly(tmp)

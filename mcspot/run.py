@@ -149,7 +149,7 @@ def run(cfg: Config, path, workers: int | None = None, progress=None, *, executo
     if target is not None:
         precision = target.precision(result)
         extra = {"target": f"{target.field}={target.rel_sem:g}",
-                 "target_reached": bool(precision < target.rel_sem),
+                 "target_reached": bool(target(result)),
                  "median_relative_sem": precision,
                  "figure_of_merit": figure_of_merit(precision, result.wall_seconds)}
     save(cfg, path, result, continuum, response, refine, extra)

@@ -1,0 +1,29 @@
+"""mcspot bench reports what it measured, consistently; it asserts no timing (the numbers
+are for people, measured side by side, see README)."""
+import json
+import math
+
+
+def test_bench_json_is_complete_and_consistent(run_cli):
+    proc = run_cli("bench", "--json", "--spots", "3000", "--repeats", "1", "--realizations",
+                   "2", "--dask")
+    assert proc.returncode == 0, proc.stderr
+    r = json.loads(proc.stdout)
+    walk, = r["walks"]
+    assert (walk["geometry"], walk["rule"]) == ("silo", "seed")
+    rates = walk["spot_steps_per_second"]
+    assert set(rates) == {"numba", "numpy", "rng_bound"}
+    assert all(math.isfinite(v) and v > 0 for v in rates.values())
+    assert math.isclose(walk["numba_over_numpy"], rates["numba"] / rates["numpy"])
+    assert math.isclose(walk["rng_bound_over_numba"], rates["rng_bound"] / rates["numba"])
+    assert r["tracers"]["updates_per_second"] is None and "no tracer kernel" in r["tracers"]["note"]
+    for kind in ("processes", "dask"):
+        s = r["scaling"][kind]
+        one, two = s["realizations_per_second"]["1"], s["realizations_per_second"]["2"]
+        assert one > 0 and two > 0 and math.isclose(s["speedup"], two / one)
+    assert len(r["load_average_1min"]) == 2
+
+
+def test_bench_rejects_bad_counts(run_cli):
+    proc = run_cli("bench", "--repeats", "0")
+    assert proc.returncode == 2 and "--repeats 0: must be an integer >= 1" in proc.stderr
