@@ -164,7 +164,7 @@ class DaskExecutor(SerialExecutor):
         with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
             if scheduler:
                 try:
-                    self.client = Client(scheduler, timeout="20s")
+                    self.client = Client(scheduler, timeout="10s")
                     self.client.wait_for_workers(1, timeout=60)
                 except (OSError, TimeoutError) as exc:
                     raise ConfigError(f"--scheduler {scheduler!r}: cannot use this dask "

@@ -100,3 +100,24 @@ def test_killed_pool_worker_is_replaced_and_the_run_unchanged(small_cfg):
     assert killed and replacements, "the pool was not rebuilt"
     assert disturbed.complete
     assert_same(disturbed, run_ensemble(cfg, workers=1))
+
+
+def test_command_line_on_an_existing_dask_scheduler(dask_executor, run_cli, small_args,
+                                                    tmp_path, same_ensemble):
+    from mcspot.io import read_result
+    address = dask_executor.cluster.scheduler_address
+    base = [*small_args, "-q", "--realizations", "6"]
+    on_dask = run_cli("run", *base, "--executor", "dask", "--scheduler", address,
+                      "-o", "dask.h5", cwd=tmp_path)
+    assert on_dask.returncode == 0, on_dask.stderr
+    assert "2 dask workers" in on_dask.stdout
+    assert run_cli("run", *base, "--workers", "2", "-o", "pool.h5", cwd=tmp_path).returncode == 0
+    same_ensemble(read_result(tmp_path / "dask.h5"), read_result(tmp_path / "pool.h5"))
+
+
+def test_unreachable_scheduler_is_a_clear_error(run_cli, small_args, tmp_path):
+    proc = run_cli("run", *small_args, "-q", "--realizations", "2", "--executor", "dask",
+                   "--scheduler", "tcp://127.0.0.1:9", "-o", "x.h5", cwd=tmp_path)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "--scheduler 'tcp://127.0.0.1:9': cannot use this dask scheduler" in proc.stderr
+    assert not (tmp_path / "x.h5").exists()
