@@ -93,11 +93,11 @@ def _figure_path(result_path: str) -> str:
 
 
 class _Progress:
-    def __init__(self, total: int, quiet: bool):
+    def __init__(self, total: int, quiet: bool, initial: int = 0):
         self.bar = None
         if not quiet:
             from tqdm import tqdm
-            self.bar = tqdm(total=total, unit="realization", file=sys.stderr,
+            self.bar = tqdm(total=total, initial=initial, unit="realization", file=sys.stderr,
                             dynamic_ncols=True, mininterval=0.5)
 
     def __call__(self, result):
@@ -243,10 +243,10 @@ def _run_one(args, cfg, out, resume=False, executor=None) -> int:
               f"{cfg.run.realizations} realizations x {cfg.run.spots} spots, seed "
               f"{cfg.run.seed}, {workers} {'dask ' if executor.name == 'dask' else ''}"
               f"worker{'s' if workers > 1 else ''}")
+        done = int(read_result(out).attrs["realizations"]) if resume else 0
         if resume:
-            print(f"resuming {out}: {int(read_result(out).attrs['realizations'])} realizations "
-                  f"done")
-        progress = _Progress(cfg.run.realizations, args.quiet)
+            print(f"resuming {out}: {done} realizations done")
+        progress = _Progress(cfg.run.realizations, args.quiet, done)
         previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
         try:
             result = run(cfg, out, progress=progress, executor=executor, resume=resume,
