@@ -1,9 +1,10 @@
 """``mcspot bench``: throughput measured side by side in one process.
 
-- Spot-steps per second of each walk kernel, beside the plain-NumPy reference
-  (``mcspot.reference``) and a loop that only draws the same random numbers
-  (``mcspot.kernels.bench``), as ratios. This version has one walk rule (seed) in one
-  geometry (silo), and no tracer kernel, so tracer updates are reported as not measured.
+- Spot-steps per second of each walk kernel listed in ``WALKS``, beside its plain-NumPy
+  reference (``mcspot.reference``, where ``REFERENCES`` has one) and a loop that only draws
+  the same random numbers (``mcspot.kernels.bench``), as ratios. This version has one walk
+  rule (seed) in one geometry (silo), and no tracer kernel, so tracer updates are reported
+  as not measured.
 - Realizations per second with 1 and 2 workers of the process pool (and of dask with
   ``dask=True``), interleaved, and the speed-up.
 
@@ -22,40 +23,54 @@ from . import config
 from .ensemble import run_ensemble, warm_up
 from .executors import make_executor
 from .kernels.bench import draw_like_box_walk
+from .geometry import make_geometry
 from .reference import walk_box_seed_rule as numpy_walk
-from .silo import Silo
 
 
 def _load() -> float:
     return os.getloadavg()[0]
 
 
-def measure_walk(spots: int, repeats: int) -> dict:
-    """The seed-rule silo walk: numba kernel, NumPy reference, RNG-only bound."""
-    silo = Silo.from_config(config.load())
-    silo.walk(np.random.default_rng(0), 10)                    # compile
+# every walk rule in every geometry that bench measures: settings for ``config.load``
+WALKS = {("silo", "seed"): []}
+
+
+def _silo_seed_numpy(geometry, rng, spots) -> int:
+    out = numpy_walk(rng, spots, geometry.step, (0.0, 1.0), geometry.x_left, geometry.x_right,
+                     0.0, geometry.height, geometry.orifice_lo, geometry.orifice_hi,
+                     geometry.grid, geometry.max_steps)
+    return out[5]
+
+
+# the plain-NumPy reference of a walk, where there is one: (geometry, rng, spots) -> steps
+REFERENCES = {("silo", "seed"): _silo_seed_numpy}
+
+
+def measure_walk(kind: str, rule: str, spots: int, repeats: int) -> dict:
+    """One walk rule in one geometry: numba kernel, NumPy reference, RNG-only bound."""
+    cfg = config.load(assignments=[f"geometry.kind={kind}", f"walk.rule={rule}",
+                                   *WALKS[(kind, rule)]])
+    geometry = make_geometry(cfg)
+    reference = REFERENCES.get((kind, rule))
+    geometry.walk(np.random.default_rng(0), 10)                   # compile
     draw_like_box_walk(np.random.default_rng(0), 10, 10)
-    best = {"numba": np.inf, "numpy": np.inf, "rng_bound": np.inf}
+    best = {"numba": np.inf, "rng_bound": np.inf, **({"numpy": np.inf} if reference else {})}
     steps = {}
     for k in range(repeats):
         t = time.perf_counter()
-        sums = silo.walk(np.random.default_rng(k), spots)
+        steps["numba"] = steps["rng_bound"] = geometry.counters(
+            geometry.walk(np.random.default_rng(k), spots))["spot_steps"]
         best["numba"] = min(best["numba"], time.perf_counter() - t)
-        steps["numba"] = sums.steps
+        if reference is not None:
+            t = time.perf_counter()
+            steps["numpy"] = reference(geometry, np.random.default_rng(k), spots)
+            best["numpy"] = min(best["numpy"], time.perf_counter() - t)
         t = time.perf_counter()
-        out = numpy_walk(np.random.default_rng(k), spots, silo.step, (0.0, 1.0), silo.x_left,
-                         silo.x_right, 0.0, silo.height, silo.orifice_lo, silo.orifice_hi,
-                         silo.grid, silo.max_steps)
-        best["numpy"] = min(best["numpy"], time.perf_counter() - t)
-        steps["numpy"] = out[5]
-        t = time.perf_counter()
-        draw_like_box_walk(np.random.default_rng(k), spots, sums.steps)
+        draw_like_box_walk(np.random.default_rng(k), spots, steps["numba"])
         best["rng_bound"] = min(best["rng_bound"], time.perf_counter() - t)
-        steps["rng_bound"] = sums.steps
     rates = {name: steps[name] / best[name] for name in best}
-    return {"geometry": "silo", "rule": "seed", "spots": spots,
-            "spot_steps_per_second": rates,
-            "numba_over_numpy": rates["numba"] / rates["numpy"],
+    return {"geometry": kind, "rule": rule, "spots": spots, "spot_steps_per_second": rates,
+            "numba_over_numpy": rates["numba"] / rates["numpy"] if reference else None,
             "rng_bound_over_numba": rates["rng_bound"] / rates["numba"]}
 
 
@@ -87,12 +102,12 @@ def measure_scaling(spots: int, realizations: int, repeats: int, kinds=("process
 def measure(spots: int = 100_000, repeats: int = 3, realizations: int = 8,
             dask: bool = False) -> dict:
     load_before = _load()
-    walk = measure_walk(spots, repeats)
+    walks = [measure_walk(kind, rule, spots, repeats) for kind, rule in WALKS]
     scaling = measure_scaling(spots, realizations, repeats,
                               ("processes", "dask") if dask else ("processes",))
     return {"machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
             "cores": os.cpu_count(), "load_average_1min": [load_before, _load()],
-            "repeats": repeats, "walks": [walk],
+            "repeats": repeats, "walks": walks,
             "tracers": {"updates_per_second": None,
                         "note": "not measured: there is no tracer kernel in this version"},
             "scaling": scaling}
@@ -108,7 +123,8 @@ def format_bench(r: dict) -> str:
                   f"  {'implementation':<34}{'M spot-steps/s':>15}  ratio",
                   f"  {'numba kernel':<34}{rates['numba'] / 1e6:>15.1f}  1",
                   f"  {'plain-NumPy reference':<34}{rates['numpy'] / 1e6:>15.1f}  "
-                  f"kernel is {w['numba_over_numpy']:.1f}x faster",
+                  f"kernel is {w['numba_over_numpy']:.1f}x faster" if "numpy" in rates else
+                  f"  {'plain-NumPy reference':<34}{'none':>15}",
                   f"  {'RNG-only loop (same draws)':<34}{rates['rng_bound'] / 1e6:>15.1f}  "
                   f"kernel takes {w['rng_bound_over_numba']:.2f}x its time"]
     lines.append(f"tracer updates/s: {r['tracers']['note']}")

@@ -87,7 +87,6 @@ class EnsembleResult:
     complete: bool = False
     per_realization_steps: list[int] = field(default_factory=list)
     keys: list[tuple[int, int]] = field(default_factory=list)   # (seed, spawn key) each
-    stopped_by_target: bool = False
 
     @property
     def realizations(self) -> int:
@@ -108,9 +107,9 @@ class EnsembleResult:
         self.keys.append((r.seed, r.index))
 
     @classmethod
-    def empty(cls, geometry, requested: int = 0) -> "EnsembleResult":
+    def empty(cls, geometry) -> "EnsembleResult":
         return cls({name: RunningStats.empty(geometry.grid.shape) for name in geometry.FIELDS},
-                   np.zeros(geometry.grid.shape), requested=requested)
+                   np.zeros(geometry.grid.shape))
 
 
 def resolve_workers(workers: int) -> int:
@@ -144,18 +143,17 @@ def run_ensemble(cfg: Config, workers: int | None = None, progress=None, *, exec
         executor = make_executor("processes", max(1, min(count, n - done)))
     start, before = time.perf_counter(), result.wall_seconds
     first = cfg.run.first_realization
+    stream = None
     try:
-        if stop is not None and done and stop(result):
-            result.stopped_by_target = True
-        elif done < n:
+        if done < n and not (stop is not None and stop(result)):
             warm_up(cfg)
-            for realization in executor.results(cfg, range(first + done, first + n)):
+            stream = executor.results(cfg, range(first + done, first + n))
+            for realization in stream:
                 result.add(realization)
                 result.wall_seconds = before + time.perf_counter() - start
                 if progress is not None:
                     progress(result)
                 if stop is not None and stop(result):
-                    result.stopped_by_target = True
                     break
     except KeyboardInterrupt:
         result.wall_seconds = before + time.perf_counter() - start
@@ -164,6 +162,8 @@ def run_ensemble(cfg: Config, workers: int | None = None, progress=None, *, exec
         result.wall_seconds = before + time.perf_counter() - start
         raise RunFailed(result, failure) from None
     finally:
+        if stream is not None:
+            stream.close()          # cancels the tasks still queued
         if owned:
             executor.close()
     result.complete = True
