@@ -164,14 +164,14 @@ def write_result(path, cfg: Config, grid: Grid, stats: dict[str, RunningStats],
             os.fsync(fh.fileno())
         os.replace(tmp, path)
     except OSError as exc:
-        _remove_quietly(tmp)
+        remove_quietly(tmp)
         raise ResultFileError(f"{path}: cannot write: {exc.strerror or exc}") from None
     except BaseException:
-        _remove_quietly(tmp)
+        remove_quietly(tmp)
         raise
 
 
-def _remove_quietly(path):
+def remove_quietly(path):
     try:
         os.remove(path)
     except OSError:

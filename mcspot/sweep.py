@@ -14,7 +14,7 @@ import json
 import os
 
 from .config import DEFAULTS, Config, ConfigError, from_dict, merge, parse_assignment
-from .io import ResultFileError
+from .io import ResultFileError, remove_quietly
 
 INDEX = "index.json"
 
@@ -91,8 +91,5 @@ def write_index(folder, index: dict) -> None:
             json.dump(data, fh, indent=2)
         os.replace(tmp, path)
     except OSError as exc:
-        try:
-            os.remove(tmp)
-        except OSError:
-            pass
+        remove_quietly(tmp)
         raise ResultFileError(f"{path}: cannot write: {exc.strerror or exc}") from None
