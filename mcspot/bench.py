@@ -99,7 +99,7 @@ def measure_scaling(spots: int, realizations: int, repeats: int, kinds=("process
     return out
 
 
-def measure(spots: int = 100_000, repeats: int = 3, realizations: int = 8,
+def measure(spots: int = 400_000, repeats: int = 3, realizations: int = 8,
             dask: bool = False) -> dict:
     load_before = _load()
     walks = [measure_walk(kind, rule, spots, repeats) for kind, rule in WALKS]

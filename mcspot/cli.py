@@ -70,7 +70,8 @@ def _parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("bench", help="throughput of the kernels against the NumPy reference "
                        "and the RNG bound, and the speed-up from 1 to 2 workers")
-    b.add_argument("--spots", type=int, default=100_000, help="spots per kernel measurement")
+    b.add_argument("--spots", type=int, default=400_000, help="spots per kernel measurement "
+                   "and per realization of the scaling measurement")
     b.add_argument("--repeats", type=int, default=3, help="best of this many")
     b.add_argument("--realizations", type=int, default=8,
                    help="realizations per scaling measurement")

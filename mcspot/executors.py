@@ -160,8 +160,10 @@ class DaskExecutor(SerialExecutor):
             raise ConfigError("--executor dask: dask.distributed is not installed; install "
                               "it with pip install 'mcspot[dask]'") from None
         self.cluster = None
-        # a task whose worker dies is re-run once elsewhere, like the process pool does
-        with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+        # a task whose worker dies is re-run once elsewhere, like the process pool does;
+        # workers may hold queued tasks, so none waits for the scheduler between two tasks
+        with dask.config.set({"distributed.scheduler.allowed-failures": 1,
+                              "distributed.scheduler.worker-saturation": "inf"}):
             if scheduler:
                 try:
                     self.client = Client(scheduler, timeout="10s")
@@ -175,6 +177,7 @@ class DaskExecutor(SerialExecutor):
                                             processes=True, dashboard_address=":0",
                                             silence_logs=logging.ERROR, env=dict(PINNED_ENV))
                 self.client = Client(self.cluster)
+                logging.getLogger("distributed").setLevel(logging.ERROR)
         self.workers = sum(self.client.nthreads().values())
 
     def results(self, cfg: Config, indices):
