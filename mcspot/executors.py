@@ -13,8 +13,10 @@ before it have been yielded. A Python exception inside a task is reported at onc
 process that dies (killed, out of memory, crashed) cannot say which task it was running: the
 process pool then re-runs the realizations that were in flight one at a time in a fresh
 process, and the one whose process dies again is the one reported; if none does, the run goes
-on with a fresh pool. dask does the same by itself: the scheduler re-runs the task of a dead
-worker once on another worker, and a second death is reported as failure.
+on with a fresh pool. On dask the scheduler re-runs the tasks of a dead worker once on
+another worker, and gives up on a task after a second death; since it blames every task that
+was queued on the dead workers, that realization is then run once more alone (again with one
+re-run), and only a death there is reported as its failure.
 """
 from __future__ import annotations
 
@@ -192,8 +194,19 @@ class DaskExecutor(SerialExecutor):
                 try:
                     realization = pending.pop(k).result()
                 except KilledWorker:
-                    raise RealizationFailed(k, cfg.run.seed, "its dask worker died, and again "
-                                            "when re-run on another worker") from None
+                    # dask blames every task that sat on the dying workers, so k may be
+                    # innocent: run it alone (the scheduler still re-runs it once)
+                    for future in pending.values():
+                        future.cancel()
+                    pending.clear()
+                    try:
+                        realization = self.client.submit(run_realization, cfg, k,
+                                                         pure=False).result()
+                    except KilledWorker:
+                        raise RealizationFailed(k, cfg.run.seed, "its dask worker died when it "
+                                                "ran alone, and again on another worker") from None
+                    except Exception as exc:
+                        raise RealizationFailed(k, cfg.run.seed, _describe(exc)) from exc
                 except Exception as exc:
                     raise RealizationFailed(k, cfg.run.seed, _describe(exc)) from exc
                 yield realization
