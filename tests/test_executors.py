@@ -121,3 +121,21 @@ def test_unreachable_scheduler_is_a_clear_error(run_cli, small_args, tmp_path):
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert "--scheduler 'tcp://127.0.0.1:9': cannot use this dask scheduler" in proc.stderr
     assert not (tmp_path / "x.h5").exists()
+
+
+def test_killed_dask_worker_is_restarted_and_the_run_unchanged(small_cfg):
+    cfg = small_cfg.replace(run={"realizations": 24, "spots": 20000})
+    killed = []
+    with DaskExecutor(2) as executor:
+        def kill_one_worker(result):
+            if result.realizations == 2:
+                pid = sorted(executor.client.run(os.getpid).values())[0]
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+
+        disturbed = run_ensemble(cfg, progress=kill_one_worker, executor=executor)
+        executor.client.wait_for_workers(2, timeout=60)
+        now = set(executor.client.run(os.getpid).values())
+    assert killed and killed[0] not in now, "the worker was not replaced"
+    assert disturbed.complete
+    assert_same(disturbed, run_ensemble(cfg, workers=1))
