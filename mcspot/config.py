@@ -39,10 +39,11 @@ COMMON_DEFAULTS: dict[str, dict[str, Any]] = {
     "spot": {"step": 3.0},
     "walk": {"rule": "seed", "max_steps": 100_000, "backward_fraction": 0.0, "substeps": 1},
     "grid": {"spacing": 2.0},
-    "run": {"realizations": 64, "spots": 1_000_000, "seed": 2026, "workers": 0},
+    "run": {"realizations": 64, "spots": 1_000_000, "seed": 2026, "workers": 0,
+            "first_realization": 0, "target_field": "", "target_rel_sem": 0.0},
     "continuum": {"refine": 0},
     "compare": {"significance": 1e-3, "min_visits": 1000},
-    "output": {"path": "", "figure": True},
+    "output": {"path": "", "figure": True, "checkpoint_seconds": 5.0},
 }
 KIND_DEFAULTS: dict[str, dict[str, dict[str, Any]]] = {
     "silo": {
@@ -89,6 +90,11 @@ COMMON_SCHEMA: dict[str, dict[str, tuple[type, Any, str]]] = {
         "spots": (int, _positive, "an integer >= 1 (spots per realization)"),
         "seed": (int, _non_negative, "an integer >= 0"),
         "workers": (int, _non_negative, "an integer >= 0 (0: one per core)"),
+        "first_realization": (int, _non_negative, "an integer >= 0 (spawn key of the first "
+                              "realization)"),
+        "target_field": (str, lambda v: True, "a field name, or \"\" for no target"),
+        "target_rel_sem": (float, lambda v: 0 <= v < 1, "a relative standard error in [0, 1) "
+                           "(0: no target)"),
     },
     "continuum": {"refine": (int, _non_negative, "an integer >= 0 (0: automatic)")},
     "compare": {
@@ -98,6 +104,8 @@ COMMON_SCHEMA: dict[str, dict[str, tuple[type, Any, str]]] = {
     "output": {
         "path": (str, lambda v: True, "a file path"),
         "figure": (bool, lambda v: True, "true or false"),
+        "checkpoint_seconds": (float, _non_negative, "seconds >= 0 between checkpoint writes "
+                               "(0: after every realization)"),
     },
 }
 KIND_SCHEMA: dict[str, dict[str, dict[str, tuple[type, Any, str]]]] = {
@@ -203,6 +211,9 @@ class RunConfig:
     spots: int
     seed: int
     workers: int
+    first_realization: int
+    target_field: str
+    target_rel_sem: float
 
 
 @dataclass(frozen=True)
@@ -223,6 +234,7 @@ class CompareConfig:
 class OutputConfig:
     path: str
     figure: bool
+    checkpoint_seconds: float
 
 
 @dataclass(frozen=True)
@@ -389,6 +401,11 @@ def from_dict(raw: dict) -> Config:
         sections[section] = cls(**{k: _coerce(schema, section, k, values[k]) for k in keys})
     cfg = Config(**sections)
     _CONSISTENCY[kind](cfg)
+    r = cfg.run
+    if bool(r.target_field) != (r.target_rel_sem > 0):
+        raise ConfigError(f"[run] target_field = {_fmt(r.target_field)}, target_rel_sem = "
+                          f"{_fmt(r.target_rel_sem)}: give both (a field and a relative "
+                          f"standard error > 0) or neither")
     return cfg
 
 
@@ -423,6 +440,11 @@ def read_run_file(path: str | os.PathLike) -> dict:
 def load(run_file: str | os.PathLike | None = None, assignments: list[str] = ()) -> Config:
     """Defaults of the geometry kind, then the run file (if any), then ``section.key=value``
     assignments. The kind comes from the last of these that names it (default: silo)."""
+    return from_dict(load_raw(run_file, assignments))
+
+
+def load_raw(run_file: str | os.PathLike | None = None, assignments: list[str] = ()) -> dict:
+    """What ``load`` validates: the layered settings as a nested dict (keys checked)."""
     layers = [read_run_file(run_file)] if run_file is not None else []
     for text in assignments:
         section, key, value = parse_assignment(text)
@@ -433,4 +455,19 @@ def load(run_file: str | os.PathLike | None = None, assignments: list[str] = ())
     raw = defaults_for(kind)
     for layer in layers:
         raw = merge(raw, layer)
-    return from_dict(raw)
+    return raw
+
+
+def differences(a: Config, b: Config, ignore: dict[str, tuple[str, ...]] = {}) -> list[str]:
+    """The ``section.key`` names whose values differ between ``a`` and ``b``, without the
+    ``ignore``d keys of each section (an empty tuple ignores the whole section)."""
+    da, db = a.to_dict(), b.to_dict()
+    out = []
+    for section in list(da) + [s for s in db if s not in da]:
+        skip = ignore.get(section)
+        if skip == ():
+            continue
+        sa, sb = da.get(section, {}), db.get(section, {})
+        out += [f"{section}.{key}" for key in list(sa) + [k for k in sb if k not in sa]
+                if key not in (skip or ()) and sa.get(key) != sb.get(key)]
+    return out
