@@ -1,10 +1,11 @@
 """``mcspot bench``: throughput measured side by side in one process.
 
-- Spot-steps per second of each walk kernel listed in ``WALKS``, beside its plain-NumPy
-  reference (``mcspot.reference``, where ``REFERENCES`` has one) and a loop that only draws
-  the same random numbers (``mcspot.kernels.bench``), as ratios. This version has one walk
-  rule (seed) in one geometry (silo), and no tracer kernel, so tracer updates are reported
-  as not measured.
+- Spot-steps (walk parts, where a step is taken in parts) per second of each walk kernel
+  listed in ``WALKS``: the silo's seed rule, and the Couette cell's seed and slip-line rules
+  with their stress-field lookup; each beside its plain-NumPy reference
+  (``mcspot.reference``) and a loop that only draws the same random numbers
+  (``mcspot.kernels.bench``), as ratios. There is no tracer kernel yet, so tracer updates
+  are reported as not measured.
 - Realizations per second with 1 and 2 workers of the process pool (and of dask with
   ``dask=True``), interleaved, and the speed-up.
 
@@ -22,8 +23,9 @@ import numpy as np
 from . import config
 from .ensemble import run_ensemble, warm_up
 from .executors import make_executor
-from .kernels.bench import draw_like_box_walk
 from .geometry import make_geometry
+from .kernels.bench import draw_like_annulus_walk, draw_like_box_walk
+from .reference import walk_annulus as numpy_annulus_walk
 from .reference import walk_box_seed_rule as numpy_walk
 
 
@@ -31,8 +33,13 @@ def _load() -> float:
     return os.getloadavg()[0]
 
 
-# every walk rule in every geometry that bench measures: settings for ``config.load``
-WALKS = {("silo", "seed"): []}
+# every walk rule in every geometry that bench measures: (settings for ``config.load``,
+# spots as a fraction of the silo's, so that each walk takes a similar time)
+COUETTE = ["geometry.kind=couette", "couette.burn_in=0", "couette.steps=50", "walk.substeps=16",
+           "grid.spacing=0.5"]
+WALKS = {("silo", "seed"): ([], 1.0),
+         ("couette", "seed"): (COUETTE, 1 / 300),
+         ("couette", "slipline"): (COUETTE + ["walk.rule=slipline"], 1 / 300)}
 
 
 def _silo_seed_numpy(geometry, rng, spots) -> int:
@@ -42,34 +49,63 @@ def _silo_seed_numpy(geometry, rng, spots) -> int:
     return out[5]
 
 
-# the plain-NumPy reference of a walk, where there is one: (geometry, rng, spots) -> steps
-REFERENCES = {("silo", "seed"): _silo_seed_numpy}
+def _couette_numpy(geometry, rng, spots) -> int:
+    x, y = geometry.initial_positions(rng, spots)
+    table, r0, dr = geometry.step_table
+    _, steps = numpy_annulus_walk(rng, geometry.rule, x, y, geometry.burn_in, geometry.steps,
+                                  geometry.substeps, geometry.step, geometry.backward,
+                                  geometry.inner_radius, geometry.outer_radius, table, r0, dr,
+                                  geometry.grid)
+    return steps * geometry.substeps
+
+
+# the plain-NumPy reference of a walk: (geometry, rng, spots) -> work units (steps or parts)
+REFERENCES = {("silo", "seed"): _silo_seed_numpy, ("couette", "seed"): _couette_numpy,
+              ("couette", "slipline"): _couette_numpy}
+
+
+def _work(counters) -> int:
+    """Work units of a walk: spot steps, or walk parts where steps are taken in parts."""
+    return counters.get("walk_parts", counters["spot_steps"])
+
+
+def _rng_bound(kind, rule, rng, spots, work) -> None:
+    """Draw what the walk draws: a uniform per spot and two normals per step (silo); two
+    normals (seed rule) or two uniforms (slip-line rule) per part (Couette)."""
+    if kind == "silo":
+        draw_like_box_walk(rng, spots, work)
+    else:
+        draw_like_annulus_walk(rng, work, rule == "seed")
 
 
 def measure_walk(kind: str, rule: str, spots: int, repeats: int) -> dict:
     """One walk rule in one geometry: numba kernel, NumPy reference, RNG-only bound."""
-    cfg = config.load(assignments=[f"geometry.kind={kind}", f"walk.rule={rule}",
-                                   *WALKS[(kind, rule)]])
+    settings, share = WALKS[(kind, rule)]
+    cfg = config.load(assignments=[f"geometry.kind={kind}", f"walk.rule={rule}", *settings])
+    spots = max(1, int(spots * share))
     geometry = make_geometry(cfg)
     reference = REFERENCES.get((kind, rule))
     geometry.walk(np.random.default_rng(0), 10)                   # compile
-    draw_like_box_walk(np.random.default_rng(0), 10, 10)
+    _rng_bound(kind, rule, np.random.default_rng(0), 10, 10)
     best = {"numba": np.inf, "rng_bound": np.inf, **({"numpy": np.inf} if reference else {})}
     steps = {}
     for k in range(repeats):
         t = time.perf_counter()
-        steps["numba"] = steps["rng_bound"] = geometry.counters(
-            geometry.walk(np.random.default_rng(k), spots))["spot_steps"]
+        steps["numba"] = steps["rng_bound"] = _work(geometry.counters(
+            geometry.walk(np.random.default_rng(k), spots)))
         best["numba"] = min(best["numba"], time.perf_counter() - t)
         if reference is not None:
             t = time.perf_counter()
             steps["numpy"] = reference(geometry, np.random.default_rng(k), spots)
             best["numpy"] = min(best["numpy"], time.perf_counter() - t)
         t = time.perf_counter()
-        draw_like_box_walk(np.random.default_rng(k), spots, steps["numba"])
+        _rng_bound(kind, rule, np.random.default_rng(k), spots, steps["numba"])
         best["rng_bound"] = min(best["rng_bound"], time.perf_counter() - t)
     rates = {name: steps[name] / best[name] for name in best}
-    return {"geometry": kind, "rule": rule, "spots": spots, "spot_steps_per_second": rates,
+    return {"geometry": kind, "rule": rule, "spots": spots,
+            "unit": "walk parts" if "walk_parts" in geometry.counters(
+                geometry.walk(np.random.default_rng(0), 1)) else "spot-steps",
+            "spot_steps_per_second": rates,
             "numba_over_numpy": rates["numba"] / rates["numpy"] if reference else None,
             "rng_bound_over_numba": rates["rng_bound"] / rates["numba"]}
 
@@ -120,7 +156,7 @@ def format_bench(r: dict) -> str:
     for w in r["walks"]:
         rates = w["spot_steps_per_second"]
         lines += [f"walk: {w['geometry']}, {w['rule']} rule, one core, {w['spots']} spots",
-                  f"  {'implementation':<34}{'M spot-steps/s':>15}  ratio",
+                  f"  {'implementation':<34}{'M ' + w['unit'] + '/s':>15}  ratio",
                   f"  {'numba kernel':<34}{rates['numba'] / 1e6:>15.1f}  1",
                   f"  {'plain-NumPy reference':<34}{rates['numpy'] / 1e6:>15.1f}  "
                   f"kernel is {w['numba_over_numpy']:.1f}x faster" if "numpy" in rates else

@@ -9,13 +9,16 @@ def test_bench_json_is_complete_and_consistent(run_cli):
                    "2", "--dask")
     assert proc.returncode == 0, proc.stderr
     r = json.loads(proc.stdout)
-    walk, = r["walks"]
-    assert (walk["geometry"], walk["rule"]) == ("silo", "seed")
-    rates = walk["spot_steps_per_second"]
-    assert set(rates) == {"numba", "numpy", "rng_bound"}
-    assert all(math.isfinite(v) and v > 0 for v in rates.values())
-    assert math.isclose(walk["numba_over_numpy"], rates["numba"] / rates["numpy"])
-    assert math.isclose(walk["rng_bound_over_numba"], rates["rng_bound"] / rates["numba"])
+    walks = {(w["geometry"], w["rule"]): w for w in r["walks"]}
+    assert set(walks) == {("silo", "seed"), ("couette", "seed"), ("couette", "slipline")}
+    assert walks[("silo", "seed")]["unit"] == "spot-steps"
+    assert walks[("couette", "slipline")]["unit"] == "walk parts"
+    for walk in walks.values():
+        rates = walk["spot_steps_per_second"]
+        assert set(rates) == {"numba", "numpy", "rng_bound"}
+        assert all(math.isfinite(v) and v > 0 for v in rates.values())
+        assert math.isclose(walk["numba_over_numpy"], rates["numba"] / rates["numpy"])
+        assert math.isclose(walk["rng_bound_over_numba"], rates["rng_bound"] / rates["numba"])
     assert r["tracers"]["updates_per_second"] is None and "no tracer kernel" in r["tracers"]["note"]
     for kind in ("processes", "dask"):
         s = r["scaling"][kind]
