@@ -15,7 +15,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .grid import Grid
 
@@ -83,21 +82,22 @@ def couette_psi(r, inner_radius: float, friction_angle: float, rotation: int = 1
     psi_w = couette_wall_angle(friction_angle)
 
     def g(psi):
-        return math.sin(2 * psi) * math.tan(psi) ** s
+        return np.sin(2 * psi) * np.tan(psi) ** s
 
-    invariant = inner_radius ** 2 * g(psi_w)
-    radii = np.atleast_1d(np.asarray(r, dtype=float))
-    out = np.empty_like(radii)
-    for k, radius in enumerate(radii):
-        if radius < inner_radius * (1 - 1e-12):
-            raise ValueError(f"r = {radius} lies inside the inner wall ({inner_radius})")
-        target = invariant / radius ** 2
-        if target >= g(psi_w) * (1 - 1e-15):
-            out[k] = psi_w
-        else:
-            out[k] = brentq(lambda p: g(p) - target, 1e-300, psi_w, xtol=1e-15, rtol=1e-15)
-    out = rotation * out
-    return out.reshape(np.shape(r)) if np.ndim(r) else out[0]
+    radii = np.asarray(r, dtype=float)
+    if np.any(radii < inner_radius * (1 - 1e-12)):
+        raise ValueError(f"r = {radii.min()} lies inside the inner wall ({inner_radius})")
+    target = g(psi_w) * (inner_radius / radii) ** 2
+    # g rises monotonically on (0, ψ_w): bisection, vectorised, to the last bit
+    lo, hi = np.zeros_like(target), np.full_like(target, psi_w)
+    for _ in range(64):
+        mid = 0.5 * (lo + hi)
+        below = g(mid) < target
+        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+    # g is flat at its maximum ψ_w, so near the wall rounding limits ψ to ~1e-8 rad;
+    # on the wall itself the value is exact
+    psi = rotation * np.where(radii <= inner_radius, psi_w, 0.5 * (lo + hi))
+    return psi if np.ndim(r) else float(psi)
 
 
 def couette_pressure_ratio(r, inner_radius: float, friction_angle: float) -> np.ndarray:
