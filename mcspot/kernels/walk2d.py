@@ -70,22 +70,29 @@ def walk_box_seed_rule(rng, n_spots, step,
                 dx, dz = drift_direction(field, field_x0, field_z0, field_hx, field_hz, x, z)
             sx, sz = seed_rule_step(dx, dz, step, rng.standard_normal(), rng.standard_normal())
             n += 1
-            mx, px = reflect_into(x + 0.5 * sx, x_left, x_right)
+            xe = x + sx
+            ze = z + sz
+            mx = x + 0.5 * sx
             mz = z + 0.5 * sz
+            px = 1.0
             pz = 1.0
-            if mz < z_bottom:
-                mz = 2.0 * z_bottom - mz
-                pz = -1.0
+            # the midpoint lies between two points inside the walls unless the end is outside
+            if not x_left <= xe <= x_right:
+                mx, px = reflect_into(mx, x_left, x_right)
+                xe, _ = reflect_into(xe, x_left, x_right)
+            if ze < z_bottom:
+                ze = 2.0 * z_bottom - ze
+                if mz < z_bottom:
+                    mz = 2.0 * z_bottom - mz
+                    pz = -1.0
             if mz < z_top:
                 ix = bin_index(mx, bins_x0, inv_hx, nx)
                 iz = bin_index(mz, bins_z0, inv_hz, nz)
                 sums[ix, iz, 0] += 1.0
                 sums[ix, iz, 1] += px * sx
                 sums[ix, iz, 2] += pz * sz
-            x, _ = reflect_into(x + sx, x_left, x_right)
-            z = z + sz
-            if z < z_bottom:
-                z = 2.0 * z_bottom - z
+            x = xe
+            z = ze
             if z >= z_top:
                 exited += 1
                 break
