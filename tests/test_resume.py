@@ -105,3 +105,24 @@ def test_complete_run_extends_to_more_realizations(small_cfg, tmp_path, same_ens
     run(small_cfg.replace(run={"realizations": 6}), tmp_path / "grow.h5", resume=True)
     run(small_cfg.replace(run={"realizations": 6}), tmp_path / "once.h5")
     same_ensemble(read_result(tmp_path / "grow.h5"), read_result(tmp_path / "once.h5"))
+
+
+def test_failed_realization_on_the_command_line(tmp_path, small_args, run_cli, same_ensemble):
+    """Realization 4 kills its worker every time: exit 3 naming it, realizations 0-3 kept,
+    and once the cause is gone --resume finishes the run to the undisturbed bits."""
+    env = {**os.environ, "MCSPOT_FAULT": "4:exit"}
+    args = [*small_args, "-q", "--realizations", "9"]
+    failed = run_cli("run", *args, "--workers", "2", "-o", "run.h5", cwd=tmp_path, env=env)
+    assert failed.returncode == 3, failed.stderr
+    assert "mcspot: error: realization 4 (seed 3, spawn key (4,)) failed: its worker process " \
+           "died" in failed.stderr and "Traceback" not in failed.stderr
+    saved = read_result(tmp_path / "run.h5")
+    assert saved.attrs["realizations"] == 4 and not saved.attrs["complete"]
+    assert (saved.run["failed_realization"], saved.run["failed_seed"]) == (4, 3)
+    info = run_cli("info", "run.h5", cwd=tmp_path)
+    assert "4 of 9 realizations (INCOMPLETE run)" in info.stdout
+    assert "FAILED: realization 4 (seed 3" in info.stdout
+    assert run_cli("run", "--resume", "run.h5", "-q", "--workers", "2",
+                   cwd=tmp_path).returncode == 0
+    assert run_cli("run", *args, "--workers", "1", "-o", "whole.h5", cwd=tmp_path).returncode == 0
+    same_ensemble(read_result(tmp_path / "run.h5"), read_result(tmp_path / "whole.h5"))
