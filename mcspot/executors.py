@@ -168,7 +168,8 @@ class DaskExecutor(SerialExecutor):
                               "distributed.scheduler.worker-saturation": "inf"}):
             if scheduler:
                 try:
-                    self.client = Client(scheduler, timeout="10s")
+                    # connect timeout: dask's distributed.comm.timeouts.connect (30 s)
+                    self.client = Client(scheduler)
                     self.client.wait_for_workers(1, timeout=60)
                 except (OSError, TimeoutError) as exc:
                     raise ConfigError(f"--scheduler {scheduler!r}: cannot use this dask "

@@ -116,11 +116,12 @@ def test_command_line_on_an_existing_dask_scheduler(dask_executor, run_cli, smal
 
 
 def test_unreachable_scheduler_is_a_clear_error(run_cli, small_args, tmp_path):
+    env = {**os.environ, "DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "2s"}
     proc = run_cli("run", *small_args, "-q", "--realizations", "2", "--executor", "dask",
-                   "--scheduler", "tcp://127.0.0.1:9", "-o", "x.h5", cwd=tmp_path)
+                   "--scheduler", "tcp://127.0.0.1:9", "-o", "x.h5", cwd=tmp_path, env=env)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert "--scheduler 'tcp://127.0.0.1:9': cannot use this dask scheduler" in proc.stderr
-    assert not (tmp_path / "x.h5").exists()
+    assert "after 2 s" in proc.stderr and not (tmp_path / "x.h5").exists()
 
 
 def test_killed_dask_worker_is_restarted_and_the_run_unchanged(small_cfg):
