@@ -1,9 +1,10 @@
 """The 2D annular Couette cell (physics notes §4, §5.2; seed paper Figs. 2 and 6).
 
 Closed annulus R_i < r < R_o, rough inner wall turning (sense ``rotation``), no gravity in
-the plane. The stress field is the Mohr-Coulomb closed form (``mcspot.stress``); spots are
-biased toward the inner wall, b = ∇P ∝ −r̂, and walk with the seed rule (d̂ ∝ (σ/P) b) or
-the slip-line rule. Spots are independent: each starts from the stationary continuum
+the plane. The stress field is the Mohr-Coulomb closed form (``mcspot.stress``); P falls
+outward, so the bias b = ∇P (``stress.bias_direction`` with no body force) is −r̂
+everywhere, which the kernels take as given (a test checks it), and spots walk with the
+seed rule (d̂ ∝ (σ/P) b) or the slip-line rule. Spots are independent: each starts from the stationary continuum
 density (``start = "stationary"``) or uniformly, walks ``burn_in`` unrecorded spot steps,
 then ``steps`` recorded ones.
 

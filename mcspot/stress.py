@@ -63,6 +63,22 @@ class StressField:
         return self.psi + math.pi / 2
 
 
+def bias_direction(field: StressField, body_force=(0.0, 0.0)) -> np.ndarray:
+    """Unit bias b = −F at the bin centres, F ∝ ρ_g g − ∇P the force on a fluidised spot
+    region (physics notes §4): b ∝ ∇P − ρ_g g. ``body_force`` is ρ_g g in the grid frame,
+    in units of P per length (e.g. (0, −ρ_g g) for gravity along −z on an (x, z) grid).
+    ∇P by central differences (one-sided at the edges); on a polar grid its components are
+    (∂P/∂r, (1/r) ∂P/∂θ). Shape grid.shape + (2,)."""
+    grid, p = field.grid, field.pressure
+    d1 = np.gradient(p, grid.x, axis=0) if grid.nx > 1 else np.zeros_like(p)
+    d2 = np.gradient(p, grid.z, axis=1) if grid.nz > 1 else np.zeros_like(p)
+    if grid.polar:
+        d2 = d2 / grid.x[:, None]
+    b = np.stack([d1 - body_force[0], d2 - body_force[1]], axis=-1)
+    norm = np.linalg.norm(b, axis=-1, keepdims=True)
+    return np.divide(b, norm, out=np.zeros_like(b), where=norm > 0)
+
+
 def couette_wall_angle(friction_angle: float) -> float:
     """ψ at a rough inner wall: π/4 + φ/2, a slip line tangent to the wall."""
     return math.pi / 4 + friction_angle / 2

@@ -136,3 +136,18 @@ def test_slipline_choice_is_a_distribution():
             a1, a2, c1, c2, p = kernels.slipline_choice(psi, slip_angle(PHI30), *bias)
             assert 0.0 <= p <= 1.0
             assert a1 * bias[0] + a2 * bias[1] >= -1e-15 and c1 * bias[0] + c2 * bias[1] >= -1e-15
+
+
+def test_bias_points_down_the_pressure_gradient():
+    """b ∝ ∇P − ρ_g g: in the Couette cell (no gravity in the plane) b = −r̂ everywhere, the
+    bias the annulus kernel uses; a body force tilts it."""
+    from mcspot.stress import bias_direction
+    grid = Grid(1.0, 3.0, 0.0, 2 * math.pi, 200, 4, ("r", "theta"))
+    field = couette_stress(grid, PHI30)
+    b = bias_direction(field)
+    assert np.allclose(b[..., 0], -1.0) and np.allclose(b[..., 1], 0.0, atol=1e-12)
+    # a uniform field on an (x, z) grid with gravity along −z: spots are pushed up
+    flat = Grid(0.0, 1.0, 0.0, 1.0, 5, 5)
+    still = type(field)(flat, PHI30, np.ones(flat.shape), np.zeros(flat.shape))
+    up = bias_direction(still, body_force=(0.0, -1.0))
+    assert np.allclose(up[..., 1], 1.0) and np.allclose(up[..., 0], 0.0)
