@@ -71,7 +71,7 @@ def normal_scores(deviation: np.ndarray, sem: np.ndarray, realizations: int) -> 
 
 
 def fit_nuisance(deviation, sem, response):
-    """Weighted least-squares δ for deviation ≈ δ response, with its standard error."""
+    """Weighted least-squares a for deviation ≈ a · response, with its standard error."""
     w = 1.0 / sem ** 2
     information = float(np.sum(w * response * response))
     if information <= 0.0:
@@ -87,10 +87,10 @@ def compare_field(name, mean, sem, realizations, continuum, mask, threshold,
     if n < 2:
         return FieldComparison(name, nan, 0, nan, nan, nan, nan, nan, False)
     deviation = mean[ok] - continuum[ok]
-    offset, offset_sem, dof = nan, nan, n
+    nuisance, nuisance_sem, dof = nan, nan, n
     if response is not None and np.any(response[ok] != 0):
-        offset, offset_sem = fit_nuisance(deviation, sem[ok], response[ok])
-        deviation = deviation - offset * response[ok]
+        nuisance, nuisance_sem = fit_nuisance(deviation, sem[ok], response[ok])
+        deviation = deviation - nuisance * response[ok]
         dof = n - 1
     z = normal_scores(deviation, sem[ok], realizations)
     chi2 = float(np.sum(z * z))
@@ -98,7 +98,7 @@ def compare_field(name, mean, sem, realizations, continuum, mask, threshold,
     max_z = float(np.max(np.abs(z)))
     # Bonferroni: n × two-sided tail, computed in logs so that it stays accurate when tiny
     p_max = float(min(1.0, np.exp(np.log(2.0 * n) + stats.norm.logsf(max_z))))
-    return FieldComparison(name, chi2, dof, p, max_z, p_max, offset, offset_sem,
+    return FieldComparison(name, chi2, dof, p, max_z, p_max, nuisance, nuisance_sem,
                            p >= threshold and p_max >= threshold)
 
 
@@ -123,10 +123,9 @@ def format_comparison(c: Comparison) -> str:
     lines = [f"{'field':<14} {'chi2':>9} {'dof':>5} {'p_value':>9} {'max|z|':>7} "
              f"{'p(max|z|)':>9} {c.nuisance_name:>22}  verdict"]
     for f in c.fields:
-        offset = "" if np.isnan(f.nuisance) else \
-            f"{f.nuisance:+.4f} ± {f.nuisance_sem:.4f}"
+        fitted = "" if np.isnan(f.nuisance) else f"{f.nuisance:+.4f} ± {f.nuisance_sem:.4f}"
         lines.append(f"{f.name:<14} {f.chi2:>9.1f} {f.dof:>5d} {f.p_value:>9.3g} "
-                     f"{f.max_abs_z:>7.2f} {f.max_abs_z_p_value:>9.3g} {offset:>22}  "
+                     f"{f.max_abs_z:>7.2f} {f.max_abs_z_p_value:>9.3g} {fitted:>22}  "
                      f"{'agrees' if f.agree else 'DISAGREES'}")
     lines.append(f"compared: {c.region}")
     a = c.analysis
