@@ -136,6 +136,13 @@ def format_comparison(c: Comparison) -> str:
                      f"({a['decay_length'] / a['step']:.4f} L), continuum "
                      f"{a['continuum_decay_length']:.4g} d "
                      f"({a['continuum_decay_length'] / a['step']:.4f} L)")
+    if "slope" in a:
+        lines.append(f"centre-plane slope of ln rho: {a['slope']:.5f} ± {a['slope_sem']:.5f} "
+                     f"per d over {a['slope_range'][0]:g} <= z <= {a['slope_range'][-1]:g} "
+                     f"(2/L = {a['slope_expected']:.5f}); lateral variance "
+                     f"{a['lateral_variance']:.3f} d² (continuum {a['lateral_variance_continuum']:.3f}, "
+                     f"L/(2 alpha) = {a['lateral_variance_expected']:g}); density ratio over "
+                     f"the filling height e^(2H/L) = {a['density_ratio_continuum']:.3g}")
     lines.append(f"verdict: Monte Carlo and continuum {'AGREE' if c.agree else 'DISAGREE'} "
                  f"at significance {c.significance:g} (each test at {c.per_test_threshold:.3g})")
     return "\n".join(lines)

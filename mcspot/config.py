@@ -20,7 +20,7 @@ class ConfigError(ValueError):
     """A run configuration that cannot be used; the message names key, value and rule."""
 
 
-GEOMETRY_KINDS = ("silo", "couette")
+GEOMETRY_KINDS = ("silo", "couette", "linear_split_bottom")
 WALK_RULES = ("seed", "slipline")
 
 
@@ -57,6 +57,12 @@ KIND_DEFAULTS: dict[str, dict[str, dict[str, Any]]] = {
                      "rotation": 1},
         "material": {"friction_angle": 30.0},
         "couette": {"start": "stationary", "burn_in": 50, "steps": 200, "theta_bins": 1},
+        "compare": {"exclude_walls": 1.0},
+    },
+    "linear_split_bottom": {
+        "geometry": {"kind": "linear_split_bottom", "width": 40.0, "height": 30.0,
+                     "alpha": 0.05, "shear_drift": 0.5, "shear_width": 5.0},
+        "linear": {"start": "stationary", "burn_in": 20, "steps": 200},
         "compare": {"exclude_walls": 1.0},
     },
 }
@@ -142,6 +148,23 @@ KIND_SCHEMA: dict[str, dict[str, dict[str, tuple[type, Any, str]]]] = {
         },
         "compare": {"exclude_walls": (float, _non_negative, "a distance >= 0 (in units of L)")},
     },
+    "linear_split_bottom": {
+        "geometry": {
+            "kind": _KIND_RULE,
+            "width": (float, _positive, "a width > 0 (grain diameters)"),
+            "height": (float, _positive, "a filling height > 0 (grain diameters)"),
+            "alpha": (float, _positive, "alpha > 0 (lateral drift -alpha x toward the centre)"),
+            "shear_drift": (float, _non_negative, "a drift >= 0 along y far from the centre"),
+            "shear_width": (float, _positive, "a width > 0 of the tanh shear profile (d)"),
+        },
+        "linear": {
+            "start": (str, lambda v: v in ("stationary", "uniform"),
+                      "'stationary' (from the continuum density) or 'uniform'"),
+            "burn_in": (int, _non_negative, "an integer >= 0 (spot steps before recording)"),
+            "steps": (int, _positive, "an integer >= 1 (recorded spot steps per spot)"),
+        },
+        "compare": {"exclude_walls": (float, _non_negative, "a distance >= 0 (in units of L)")},
+    },
 }
 
 
@@ -167,6 +190,23 @@ class CouetteGeometry:
     inner_radius: float
     outer_radius: float
     rotation: int
+
+
+@dataclass(frozen=True)
+class LinearGeometry:
+    kind: str
+    width: float
+    height: float
+    alpha: float
+    shear_drift: float
+    shear_width: float
+
+
+@dataclass(frozen=True)
+class LinearConfig:
+    start: str
+    burn_in: int
+    steps: int
 
 
 @dataclass(frozen=True)
@@ -239,7 +279,7 @@ class OutputConfig:
 
 @dataclass(frozen=True)
 class Config:
-    geometry: SiloGeometry | CouetteGeometry
+    geometry: SiloGeometry | CouetteGeometry | LinearGeometry
     spot: SpotConfig
     walk: WalkConfig
     grid: GridConfig
@@ -250,6 +290,7 @@ class Config:
     flow: FlowConfig | None = None              # silo
     material: MaterialConfig | None = None      # couette
     couette: CouetteConfig | None = None        # couette
+    linear: LinearConfig | None = None          # linear_split_bottom
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """The configuration as nested dicts, without the sections and keys its geometry
@@ -273,8 +314,9 @@ class Config:
 _SECTION_CLASSES = {"spot": SpotConfig, "walk": WalkConfig, "grid": GridConfig,
                     "run": RunConfig, "continuum": ContinuumConfig, "compare": CompareConfig,
                     "output": OutputConfig, "flow": FlowConfig, "material": MaterialConfig,
-                    "couette": CouetteConfig}
-_GEOMETRY_CLASSES = {"silo": SiloGeometry, "couette": CouetteGeometry}
+                    "couette": CouetteConfig, "linear": LinearConfig}
+_GEOMETRY_CLASSES = {"silo": SiloGeometry, "couette": CouetteGeometry,
+                     "linear_split_bottom": LinearGeometry}
 
 
 def _fmt(value) -> str:
@@ -383,7 +425,22 @@ def _check_couette(c: Config) -> None:
                           f"applies to the slip-line rule only; with rule 'seed' it must be 0")
 
 
-_CONSISTENCY = {"silo": _check_silo, "couette": _check_couette}
+def _check_linear(c: Config) -> None:
+    g, L = c.geometry, c.spot.step
+    if L >= min(g.width, g.height) / 2:
+        raise ConfigError(f"[spot] step = {_fmt(L)}: must be below half the smaller of "
+                          f"width and height ({min(g.width, g.height) / 2:g})")
+    for name, extent in (("width", g.width), ("height", g.height)):
+        if c.grid.spacing > extent:
+            raise ConfigError(f"[grid] spacing = {_fmt(c.grid.spacing)}: must not exceed "
+                              f"[geometry] {name} = {_fmt(extent)}")
+    if c.walk.rule != "seed":
+        raise ConfigError(f"[walk] rule = {_fmt(c.walk.rule)}: the linear cell has a "
+                          f"prescribed drift, not a stress field; allowed: 'seed'")
+
+
+_CONSISTENCY = {"silo": _check_silo, "couette": _check_couette,
+                "linear_split_bottom": _check_linear}
 
 
 def from_dict(raw: dict) -> Config:

@@ -20,9 +20,10 @@ from __future__ import annotations
 
 from .config import Config
 from .couette import Couette
+from .linear_cell import LinearSplitBottom
 from .silo import Silo
 
-GEOMETRIES = {"silo": Silo, "couette": Couette}
+GEOMETRIES = {"silo": Silo, "couette": Couette, "linear_split_bottom": LinearSplitBottom}
 
 
 def make_geometry(cfg: Config):

@@ -120,7 +120,48 @@ def plot_couette(result: ResultFile, path) -> None:
     plt.close(fig)
 
 
-PLOTTERS = {"silo": plot_silo, "couette": plot_couette}
+def plot_linear(result: ResultFile, path) -> None:
+    """Linear split-bottom cell: ln ρ(z) in the centre plane against 2z/L (seed Eq. 5); the
+    density and the along-cell velocity u_y across the cell at the highest compared height."""
+    geometry = make_geometry(result.config)
+    grid, step = result.grid, geometry.step
+    analysis = geometry.analysis(result.fields, result.continuum)
+    cols = geometry.centre_columns()
+    rho = result.fields["spot_density"]
+    mean = rho.mean[cols].mean(axis=0)
+    sem = np.sqrt((rho.sem[cols] ** 2).mean(axis=0) / len(cols))
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(12, 5))
+    ok = mean > 0
+    ax0.errorbar(grid.z[ok], np.log(mean[ok]), yerr=sem[ok] / mean[ok], fmt="o", ms=3,
+                 label="Monte Carlo, centre plane")
+    cont = result.continuum["spot_density"][cols].mean(axis=0)
+    ax0.plot(grid.z, np.log(cont), "k-", lw=1, label="continuum")
+    ax0.plot(grid.z, np.log(cont[-1]) + 2 * (grid.z - grid.z[-1]) / step, "r--", lw=1,
+             label="slope 2/L (seed Eq. 5)")
+    ax0.set(xlabel="z (d)", ylabel="ln ρ", ylim=(np.log(cont[-1]) - 2 * geometry.height / step,
+                                                np.log(cont[-1]) + 1),
+            title=f"centre plane: slope {analysis['slope']:.4f} ± {analysis['slope_sem']:.4f} "
+                  f"per d, 2/L = {2 / step:.4f}")
+    ax0.legend(fontsize=8)
+    top = np.flatnonzero(grid.z <= geometry.height - geometry.exclude_walls * step)[-1]
+    ax1.errorbar(grid.x, rho.mean[:, top], yerr=rho.sem[:, top], fmt="o", ms=3,
+                 label="ρ, Monte Carlo")
+    ax1.plot(grid.x, result.continuum["spot_density"][:, top], "k-", lw=1, label="ρ, continuum")
+    uy = result.fields["velocity_y"]
+    ax1.errorbar(grid.x, uy.mean[:, top], yerr=uy.sem[:, top], fmt="s", ms=3,
+                 label="u_y, Monte Carlo")
+    ax1.plot(grid.x, result.continuum["velocity_y"][:, top], "k--", lw=1, label="u_y, continuum")
+    ax1.set(xlabel="x (d)", ylabel="density (mean 1) / velocity (d per step)",
+            title=f"across the cell at z = {grid.z[top]:g} d: lateral variance "
+                  f"{analysis['lateral_variance']:.2f} d², L/(2α) = "
+                  f"{analysis['lateral_variance_expected']:g} d²")
+    ax1.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+PLOTTERS = {"silo": plot_silo, "couette": plot_couette, "linear_split_bottom": plot_linear}
 
 
 def plot(result: ResultFile, path) -> None:

@@ -3,11 +3,12 @@
 No configuration objects, no I/O, no printing. Installed as ``mcspot.kernels``.
 """
 from . import bench
-from .steps import (drift_direction, mcp_drift_direction, seed_rule_moment_field,
+from .steps import (drift_direction, linear_cell_drift, mcp_drift_direction, seed_rule_moment_field,
                     seed_rule_moments, seed_rule_step, slipline_choice,
                     slipline_moments_from_choice, slipline_rule_moments, slipline_rule_step,
                     slipline_step_from_choice, slipline_substep)
 from .walk2d import bin_index, reflect_into, walk_box_seed_rule
+from .walk_box3d import linear_cell_table, walk_closed_box
 from .walk_annulus import (SEED_RULE, SLIPLINE_RULE, annulus_moment_field,
                            annulus_step_table, reflect_radially, table_row, walk_annulus)
 

@@ -180,3 +180,11 @@ def slipline_moments_from_choice(a1, a2, c1, c2, p, step, backward, substeps):
     return (m1, m2, l2 * (p * a1 * a1 + q * c1 * c1) - m1 * m1 / substeps,
             l2 * (p * a1 * a2 + q * c1 * c2) - m1 * m2 / substeps,
             l2 * (p * a2 * a2 + q * c2 * c2) - m2 * m2 / substeps)
+
+
+@kernel
+def linear_cell_drift(x, alpha, shear_drift, shear_width):
+    """Drift vector of the linear split-bottom cell (not normalised), d = (−αx, d_y(x), 1)
+    with d_y = −shear_drift · tanh(x / shear_width): ẑ in the centre plane, spots carried
+    against the moving halves of the bottom (grains move with them). See docs/physics.md."""
+    return -alpha * x, -shear_drift * np.tanh(x / shear_width), 1.0

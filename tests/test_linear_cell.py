@@ -1,0 +1,70 @@
+"""The linear split-bottom cell: seed Eq. 5 (ρ ∝ exp(2z/L) in the centre plane) from the
+Monte Carlo, for two spot sizes, and the fields against the zero-flux continuum."""
+import math
+
+import numpy as np
+import pytest
+
+from mcspot import config
+from mcspot.compare import compare
+from mcspot.io import read_result
+from mcspot.linear_cell import LinearSplitBottom
+from mcspot.run import run
+
+BASE = ["geometry.kind=linear_split_bottom", "geometry.width=30", "grid.spacing=1",
+        "walk.substeps=16", "linear.steps=100", "linear.burn_in=10", "run.spots=1000",
+        "run.realizations=8", "run.workers=1"]
+
+
+@pytest.mark.parametrize("step, height", [(3.0, 24.0), (5.0, 30.0)])
+def test_centre_plane_slope_is_two_over_L(tmp_path, step, height):
+    cfg = config.load(assignments=BASE + [f"spot.step={step}", f"geometry.height={height}"])
+    path = tmp_path / "linear.h5"
+    run(cfg, path)
+    c = compare(read_result(path))
+    a = c.analysis
+    assert len(a["slope_range"]) == 2 and a["slope_range"][1] - a["slope_range"][0] >= 2 * step
+    assert abs(a["slope"] - 2 / step) < 4 * a["slope_sem"], a
+    assert a["slope_sem"] < 0.02 * (2 / step)                 # the test has power
+    assert c.agree, c
+
+
+def test_continuum_is_the_zero_flux_solution():
+    """ρ = A exp(−αx²/L + 2z/L) on the bins, u_y = −L d_y ρ, nothing in x and z."""
+    cfg = config.load(assignments=BASE + ["spot.step=3", "geometry.height=24"])
+    g = LinearSplitBottom.from_config(cfg)
+    fields, _ = g.continuum()
+    x, z = g.grid.x, g.grid.z
+    rho = fields["spot_density"]
+    # exact bin averages of the Gaussian in x and the exponential in z
+    ex = g.grid.x_edges
+    s = math.sqrt(g.step / (2 * g.alpha))
+    from scipy.special import erf
+    fx = (erf(ex[1:] / (s * math.sqrt(2))) - erf(ex[:-1] / (s * math.sqrt(2)))) / np.diff(ex)
+    ez = g.grid.z_edges
+    gz = np.diff(np.exp(2 * (ez - ez[-1]) / g.step)) / np.diff(ez)
+    exact = np.outer(fx, gz)
+    exact /= exact.mean()
+    assert np.allclose(rho, exact, rtol=1e-4)
+    assert np.all(fields["velocity_x"] == 0) and np.all(fields["velocity_z"] == 0)
+    dy = g.drift(x)[:, 1]
+    assert np.all(np.sign(fields["velocity_y"][:, -1]) == -np.sign(dy))   # grains go with the halves
+
+
+@pytest.mark.parametrize("assignment, fragment", [
+    ("geometry.alpha=0", "[geometry] alpha = 0"),
+    ("geometry.shear_width=-1", "[geometry] shear_width = -1"),
+    ("walk.rule=slipline", "prescribed drift"),
+    ("spot.step=20", "[spot] step = 20"),
+    ("couette.steps=5", "belongs to geometry kind 'couette'"),
+])
+def test_bad_linear_cell_input(assignment, fragment):
+    with pytest.raises(config.ConfigError) as err:
+        config.load(assignments=BASE + [assignment])
+    assert fragment in str(err.value)
+
+
+def test_run_file_loads(repo):
+    import os
+    cfg = config.load(os.path.join(repo, "runs", "linear_split_bottom.toml"))
+    assert cfg.geometry.kind == "linear_split_bottom" and cfg.walk.substeps == 16
