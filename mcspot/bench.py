@@ -1,8 +1,8 @@
 """``mcspot bench``: throughput measured side by side in one process.
 
 - Spot-steps (walk parts, where a step is taken in parts) per second of each walk kernel
-  listed in ``WALKS``: the silo's seed rule, and the Couette cell's seed and slip-line rules
-  with their stress-field lookup; each beside its plain-NumPy reference
+  listed in ``WALKS``: the silo's seed rule, the Couette cell's seed and slip-line rules
+  with their stress-field lookup, and the linear split-bottom cell's 3D walk; each beside its plain-NumPy reference
   (``mcspot.reference``) and a loop that only draws the same random numbers
   (``mcspot.kernels.bench``), as ratios. There is no tracer kernel yet, so tracer updates
   are reported as not measured.
@@ -26,6 +26,7 @@ from .executors import make_executor
 from .geometry import make_geometry
 from .kernels.bench import draw_like_annulus_walk, draw_like_box_walk
 from .reference import walk_annulus as numpy_annulus_walk
+from .reference import walk_closed_box as numpy_box_walk
 from .reference import walk_box_seed_rule as numpy_walk
 
 
@@ -39,7 +40,8 @@ COUETTE = ["geometry.kind=couette", "couette.burn_in=0", "couette.steps=50", "wa
            "grid.spacing=0.5"]
 WALKS = {("silo", "seed"): ([], 1.0),
          ("couette", "seed"): (COUETTE, 1 / 300),
-         ("couette", "slipline"): (COUETTE + ["walk.rule=slipline"], 1 / 300)}
+         ("couette", "slipline"): (COUETTE + ["walk.rule=slipline"], 1 / 300),
+         ("linear_split_bottom", "seed"): (["linear.burn_in=0", "linear.steps=50"], 1 / 300)}
 
 
 def _silo_seed_numpy(geometry, rng, spots) -> int:
@@ -59,9 +61,19 @@ def _couette_numpy(geometry, rng, spots) -> int:
     return steps * geometry.substeps
 
 
+def _linear_numpy(geometry, rng, spots) -> int:
+    x, z = geometry.initial_positions(rng, spots)
+    table, x0, dx = geometry.drift_table
+    g = geometry.grid
+    _, steps = numpy_box_walk(rng, x, z, geometry.burn_in, geometry.steps, geometry.substeps,
+                              geometry.step, g.x_lo, g.x_hi, g.z_lo, g.z_hi, table, x0, dx, g)
+    return steps * geometry.substeps
+
+
 # the plain-NumPy reference of a walk: (geometry, rng, spots) -> work units (steps or parts)
 REFERENCES = {("silo", "seed"): _silo_seed_numpy, ("couette", "seed"): _couette_numpy,
-              ("couette", "slipline"): _couette_numpy}
+              ("couette", "slipline"): _couette_numpy,
+              ("linear_split_bottom", "seed"): _linear_numpy}
 
 
 def _work(counters) -> int:
@@ -74,6 +86,10 @@ def _rng_bound(kind, rule, rng, spots, work) -> None:
     normals (seed rule) or two uniforms (slip-line rule) per part (Couette)."""
     if kind == "silo":
         draw_like_box_walk(rng, spots, work)
+    elif kind == "linear_split_bottom":
+        # three normals a part: two per part, then two per pair of parts
+        draw_like_annulus_walk(rng, work, True)
+        draw_like_annulus_walk(rng, (work + 1) // 2, True)
     else:
         draw_like_annulus_walk(rng, work, rule == "seed")
 

@@ -100,3 +100,30 @@ def walk_annulus(rng, rule, x, y, burn_in, steps, substeps, step, backward, r_in
         folded = np.where(re > r_out, 2 * r_out - re, np.where(re < r_in, 2 * r_in - re, re))
         x, y = x * folded / re, y * folded / re
     return np.moveaxis(sums.reshape(3, nr, nt), 0, -1), x.size * steps
+
+
+def walk_closed_box(rng, x, z, burn_in, steps, substeps, step, x_left, x_right, z_bottom,
+                    z_top, drift_table, table_x0, table_dx, grid):
+    """Plain-NumPy reference of ``kernels.walk_closed_box`` (all spots advanced together).
+    Returns (sums of shape grid.shape + (4,), recorded steps)."""
+    nx, nz = grid.shape
+    sums = np.zeros((4, nx * nz))
+    x, z = np.array(x, dtype=float), np.array(z, dtype=float)
+    root = np.sqrt(substeps)
+    for t in range((burn_in + steps) * substeps):
+        d = drift_table[np.clip(((x - table_x0) / table_dx + 0.5).astype(np.int64), 0,
+                                len(drift_table) - 1)]
+        xi = rng.standard_normal((3, x.size))
+        s = step * (d.T / substeps + xi / root)
+        if t >= burn_in * substeps:
+            mx, px = reflect_into(x + 0.5 * s[0], x_left, x_right)
+            mz, pz = reflect_into(z + 0.5 * s[2], z_bottom, z_top)
+            ix = np.clip(((mx - grid.x_lo) / grid.hx).astype(np.int64), 0, nx - 1)
+            iz = np.clip(((mz - grid.z_lo) / grid.hz).astype(np.int64), 0, nz - 1)
+            flat = ix * nz + iz
+            sums[0] += np.bincount(flat, minlength=nx * nz) / substeps
+            for c, weight in ((1, px * s[0]), (2, s[1]), (3, pz * s[2])):
+                sums[c] += np.bincount(flat, weights=weight, minlength=nx * nz)
+        x, _ = reflect_into(x + s[0], x_left, x_right)
+        z, _ = reflect_into(z + s[2], z_bottom, z_top)
+    return np.moveaxis(sums.reshape(4, nx, nz), 0, -1), x.size * steps

@@ -68,3 +68,35 @@ def test_run_file_loads(repo):
     import os
     cfg = config.load(os.path.join(repo, "runs", "linear_split_bottom.toml"))
     assert cfg.geometry.kind == "linear_split_bottom" and cfg.walk.substeps == 16
+
+
+def test_numpy_reference_agrees_with_kernel():
+    """Independent NumPy implementation of the 3D walk, different random streams: every bin
+    agrees (Bonferroni over bins at a family-wise 1e-3)."""
+    from scipy import stats as sps
+
+    from mcspot.linear_cell import BoxSums
+    from mcspot.reference import walk_closed_box
+    from mcspot.stats import RunningStats
+    g = LinearSplitBottom.from_config(config.load(assignments=BASE + ["linear.steps=40"]))
+    table, x0, dx = g.drift_table
+    a = {name: RunningStats.empty(g.grid.shape) for name in g.FIELDS}
+    b = {name: RunningStats.empty(g.grid.shape) for name in g.FIELDS}
+    for k in range(8):
+        for stats, numpy_side in ((a, False), (b, True)):
+            rng = np.random.default_rng([int(numpy_side), k])
+            if numpy_side:
+                x, z = g.initial_positions(rng, 300)
+                sums, steps = walk_closed_box(rng, x, z, g.burn_in, g.steps, g.substeps, g.step,
+                                              g.grid.x_lo, g.grid.x_hi, g.grid.z_lo, g.grid.z_hi,
+                                              table, x0, dx, g.grid)
+                fields = g.fields(BoxSums(sums[..., 0], sums[..., 1:], 300, steps, g.substeps))
+            else:
+                fields = g.fields(g.walk(rng, 300))
+            for name in stats:
+                stats[name].add(fields[name])
+    for name in g.FIELDS:
+        se = np.hypot(a[name].sem, b[name].sem)
+        ok = se > 0
+        z = (a[name].mean - b[name].mean)[ok] / se[ok]
+        assert np.all(2 * sps.t.sf(np.abs(z), df=14) * ok.sum() > 1e-3), (name, np.abs(z).max())
