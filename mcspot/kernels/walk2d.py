@@ -13,26 +13,45 @@ credited.
 import numpy as np
 
 from .jit import kernel
+from .fold import bin_index, reflect_into
 from .steps import drift_direction, seed_rule_step
+from .tracers import move_tracers, record_sample
 
 
 @kernel
-def reflect_into(y, lo, hi):
-    """Fold ``y`` into [lo, hi] by mirror reflections; returns (folded y, ±1 parity)."""
-    if lo <= y <= hi:
-        return y, 1.0
-    width = hi - lo
-    t = (y - lo) % (2.0 * width)
-    if t <= width:
-        return lo + t, 1.0
-    return lo + 2.0 * width - t, -1.0
+def box_step(x, z, sx, sz, x_left, x_right, z_bottom):
+    """A step (sx, sz) from (x, z) in the box: reflecting side walls and bottom, open top.
+
+    Returns (end x, end z, credit-point x, credit-point z, parity x, parity z): the credit
+    point is the folded midpoint of the straight path, and the parities (±1) say which
+    components of the step are flipped there.
+    """
+    xe = x + sx
+    ze = z + sz
+    mx = x + 0.5 * sx
+    mz = z + 0.5 * sz
+    px = 1.0
+    pz = 1.0
+    # the midpoint lies between two points inside the walls unless the end is outside
+    if not x_left <= xe <= x_right:
+        mx, px = reflect_into(mx, x_left, x_right)
+        xe, _ = reflect_into(xe, x_left, x_right)
+    if ze < z_bottom:
+        ze = 2.0 * z_bottom - ze
+        if mz < z_bottom:
+            mz = 2.0 * z_bottom - mz
+            pz = -1.0
+    return xe, ze, mx, mz, px, pz
 
 
 @kernel
-def bin_index(y, origin, inverse_spacing, n):
-    """Index of the bin holding ``y``; points on or past the end edges go to the end bins."""
-    # branch-free clamp; int() truncates toward zero, so (-1, 0) already maps to bin 0
-    return min(max(int((y - origin) * inverse_spacing), 0), n - 1)
+def credit_step(sums, mx, mz, dx, dz, bins_x0, bins_z0, inv_hx, inv_hz):
+    """Credit one step (dx, dz) at its credit point: occupancy 1 and flux (dx, dz)."""
+    ix = bin_index(mx, bins_x0, inv_hx, sums.shape[0])
+    iz = bin_index(mz, bins_z0, inv_hz, sums.shape[1])
+    sums[ix, iz, 0] += 1.0
+    sums[ix, iz, 1] += dx
+    sums[ix, iz, 2] += dz
 
 
 @kernel
@@ -40,6 +59,24 @@ def walk_box_seed_rule(rng, n_spots, step,
                        x_left, x_right, z_bottom, z_top, inject_lo, inject_hi,
                        field, field_x0, field_z0, field_hx, field_hz,
                        bins_x0, bins_z0, bins_hx, bins_hz, sums, max_steps):
+    """``walk_box`` without tracers; returns (spots exited, spots stuck, steps taken)."""
+    none = np.empty(0)
+    index = np.empty(0, dtype=np.int64)
+    exited, stuck, steps, _ = walk_box(
+        rng, n_spots, step, x_left, x_right, z_bottom, z_top, inject_lo, inject_hi,
+        field, field_x0, field_z0, field_hx, field_hz, bins_x0, bins_z0, bins_hx, bins_hz,
+        sums, max_steps, (none, none, index, index),
+        (np.full(1, -1, dtype=np.int64), index, index, index, 0.0, 0.0, 1.0, 1, 1),
+        (0, 1.0, 0.0, 1.0), np.zeros((1, 1, 2)), np.empty((0, 0, 2)), 1)
+    return exited, stuck, steps
+
+
+@kernel
+def walk_box(rng, n_spots, step,
+             x_left, x_right, z_bottom, z_top, inject_lo, inject_hi,
+             field, field_x0, field_z0, field_hx, field_hz,
+             bins_x0, bins_z0, bins_hx, bins_hz, sums, max_steps,
+             tracers, cells, influence, tsums, samples, sample_interval):
     """Walk ``n_spots`` spots with the seed rule ΔR = L (d̂(x) + ξ).
 
     Spots start at z_bottom, uniform on [inject_lo, inject_hi], and leave when they reach
@@ -47,10 +84,14 @@ def walk_box_seed_rule(rng, n_spots, step,
     (bins_hx, bins_hz)) accumulates (occupancy, ΔR_x, ΔR_z) credited at step midpoints.
     A spot still inside after ``max_steps`` steps is stopped and counted as stuck.
 
-    Returns (spots exited, spots stuck, steps taken).
+    Tracers (``kernels.tracers``; none when ``tracers[0]`` is empty) move at every credited
+    step: ``tracers`` = (tx, tz, exit_step, near), ``cells`` = (head, nxt, prv, cell,
+    x0, z0, h, ncx, ncz), ``influence`` = (kind, radius, w0, 1/2σ²); their displacements
+    go to ``tsums``, their positions to ``samples[k]`` before spot k·``sample_interval``
+    and after the last spot (rows beyond those stay untouched).
+
+    Returns (spots exited, spots stuck, steps taken, tracer updates).
     """
-    nx = sums.shape[0]
-    nz = sums.shape[1]
     inv_hx = 1.0 / bins_hx
     inv_hz = 1.0 / bins_hz
     constant_drift = field.shape[0] == 1 and field.shape[1] == 1
@@ -58,7 +99,14 @@ def walk_box_seed_rule(rng, n_spots, step,
     exited = 0
     stuck = 0
     steps = 0
-    for _ in range(n_spots):
+    tx, tz, exit_step, near = tracers
+    head, nxt, prv, cell, cx0, cz0, ch, ncx, ncz = cells
+    kind, radius, w0, inv_two_sigma2 = influence
+    has_tracers = tx.shape[0] > 0
+    updates = 0
+    for spot in range(n_spots):
+        if has_tracers and spot % sample_interval == 0:
+            record_sample(samples, spot // sample_interval, tx, tz, exit_step)
         x = inject_lo + (inject_hi - inject_lo) * rng.random()
         z = z_bottom
         n = 0
@@ -70,31 +118,22 @@ def walk_box_seed_rule(rng, n_spots, step,
                 dx, dz = drift_direction(field, field_x0, field_z0, field_hx, field_hz, x, z)
             sx, sz = seed_rule_step(dx, dz, step, rng.standard_normal(), rng.standard_normal())
             n += 1
-            xe = x + sx
-            ze = z + sz
-            mx = x + 0.5 * sx
-            mz = z + 0.5 * sz
-            px = 1.0
-            pz = 1.0
-            # the midpoint lies between two points inside the walls unless the end is outside
-            if not x_left <= xe <= x_right:
-                mx, px = reflect_into(mx, x_left, x_right)
-                xe, _ = reflect_into(xe, x_left, x_right)
-            if ze < z_bottom:
-                ze = 2.0 * z_bottom - ze
-                if mz < z_bottom:
-                    mz = 2.0 * z_bottom - mz
-                    pz = -1.0
+            xe, ze, mx, mz, px, pz = box_step(x, z, sx, sz, x_left, x_right, z_bottom)
             if mz < z_top:
-                ix = bin_index(mx, bins_x0, inv_hx, nx)
-                iz = bin_index(mz, bins_z0, inv_hz, nz)
-                sums[ix, iz, 0] += 1.0
-                sums[ix, iz, 1] += px * sx
-                sums[ix, iz, 2] += pz * sz
+                credit_step(sums, mx, mz, px * sx, pz * sz, bins_x0, bins_z0, inv_hx, inv_hz)
+                if has_tracers:
+                    updates += move_tracers(mx, mz, px * sx, pz * sz, kind, radius, w0,
+                                            inv_two_sigma2, tx, tz, exit_step, head, nxt, prv,
+                                            cell, cx0, cz0, ch, ncx, ncz, near, x_left,
+                                            x_right, z_bottom, z_top, inject_lo, inject_hi,
+                                            steps + n, tsums, bins_x0, bins_z0, inv_hx, inv_hz)
             x = xe
             z = ze
             if z >= z_top:
                 exited += 1
                 break
         steps += n
-    return exited, stuck, steps
+    if has_tracers:
+        record_sample(samples, (n_spots + sample_interval - 1) // sample_interval, tx, tz,
+                      exit_step)
+    return exited, stuck, steps, updates
