@@ -21,6 +21,10 @@ class ConfigError(ValueError):
 
 
 GEOMETRY_KINDS = ("silo", "couette")
+INFLUENCES = ("uniform", "gaussian")
+TRACER_STARTS = ("lattice", "random")
+GRAIN_AREA = math.pi / 4         # one grain of diameter d, in d^2
+MAX_TRAJECTORY_BYTES = 2 ** 31   # trajectory samples kept in memory, per realization
 WALK_RULES = ("seed", "slipline")
 
 
@@ -51,6 +55,10 @@ KIND_DEFAULTS: dict[str, dict[str, dict[str, Any]]] = {
                      "orifice_width": 6.0, "orifice_center": 0.0},
         "flow": {"discharge": 1.0},
         "compare": {"exclude_bottom": 5.0, "exclude_top": 4.0},
+        "spot": {"radius": 2.5, "free_volume": 0.15, "influence": "uniform",
+                 "packing_fraction": 0.8},
+        "tracers": {"count": 0, "packing_fraction": 0.0, "initial": "lattice",
+                    "sample_interval": 100},
     },
     "couette": {
         "geometry": {"kind": "couette", "inner_radius": 30.0, "outer_radius": 60.0,
@@ -118,6 +126,24 @@ KIND_SCHEMA: dict[str, dict[str, dict[str, tuple[type, Any, str]]]] = {
             "orifice_center": (float, lambda v: math.isfinite(v), "a finite position"),
         },
         "flow": {"discharge": (float, _positive, "a grain discharge > 0 (grain areas per step)")},
+        "spot": {
+            "radius": (float, lambda v: v >= 0.5, "a spot radius R_s >= 0.5 (grain diameters; "
+                       "a spot is at least a grain)"),
+            "free_volume": (float, lambda v: 0 < v <= GRAIN_AREA, f"a free area V_s in (0, "
+                            f"{GRAIN_AREA:.4f}] d^2 (at most one grain, pi d^2/4)"),
+            "influence": (str, lambda v: v in INFLUENCES, "one of "
+                          + ", ".join(map(repr, INFLUENCES))),
+            "packing_fraction": (float, lambda v: 0 < v < 1, "a packing fraction phi_p in (0, 1)"),
+        },
+        "tracers": {
+            "count": (int, _non_negative, "an integer >= 0 (0: none, or set by packing_fraction)"),
+            "packing_fraction": (float, lambda v: 0 <= v < 1, "an area fraction in [0, 1) "
+                                 "covered by tracer grains (0: use count)"),
+            "initial": (str, lambda v: v in TRACER_STARTS, "one of "
+                        + ", ".join(map(repr, TRACER_STARTS))),
+            "sample_interval": (int, _positive, "an integer >= 1 (spots injected between "
+                                "trajectory samples)"),
+        },
         "compare": {
             "exclude_bottom": (float, _non_negative, "a distance >= 0 (in units of L)"),
             "exclude_top": (float, _non_negative, "a distance >= 0 (in units of L)"),
@@ -172,6 +198,25 @@ class CouetteGeometry:
 @dataclass(frozen=True)
 class SpotConfig:
     step: float
+    radius: float | None = None             # silo
+    free_volume: float | None = None        # silo
+    influence: str | None = None            # silo
+    packing_fraction: float | None = None   # silo
+
+
+@dataclass(frozen=True)
+class TracersConfig:
+    count: int
+    packing_fraction: float
+    initial: str
+    sample_interval: int
+
+    def number(self, area: float) -> int:
+        """Tracers in a cell of ``area``: ``count``, or as many grains as cover the
+        ``packing_fraction`` of it."""
+        if self.packing_fraction > 0:
+            return int(round(self.packing_fraction * area / GRAIN_AREA))
+        return self.count
 
 
 @dataclass(frozen=True)
@@ -250,6 +295,7 @@ class Config:
     flow: FlowConfig | None = None              # silo
     material: MaterialConfig | None = None      # couette
     couette: CouetteConfig | None = None        # couette
+    tracers: TracersConfig | None = None        # silo
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """The configuration as nested dicts, without the sections and keys its geometry
@@ -273,7 +319,7 @@ class Config:
 _SECTION_CLASSES = {"spot": SpotConfig, "walk": WalkConfig, "grid": GridConfig,
                     "run": RunConfig, "continuum": ContinuumConfig, "compare": CompareConfig,
                     "output": OutputConfig, "flow": FlowConfig, "material": MaterialConfig,
-                    "couette": CouetteConfig}
+                    "couette": CouetteConfig, "tracers": TracersConfig}
 _GEOMETRY_CLASSES = {"silo": SiloGeometry, "couette": CouetteGeometry}
 
 
@@ -364,6 +410,26 @@ def _check_silo(c: Config) -> None:
     if c.walk.substeps != 1:
         raise ConfigError(f"[walk] substeps = {c.walk.substeps}: the silo walk takes whole "
                           f"steps; allowed for kind 'silo': 1")
+    t, s = c.tracers, c.spot
+    if t.count and t.packing_fraction:
+        raise ConfigError(f"[tracers] count = {t.count}, packing_fraction = "
+                          f"{_fmt(t.packing_fraction)}: give one of them, the other 0")
+    area = g.width * g.height
+    n = t.number(area)
+    fit = int(s.packing_fraction * area / GRAIN_AREA)
+    if n > fit:
+        key = "packing_fraction" if t.packing_fraction else "count"
+        raise ConfigError(f"[tracers] {key} = {_fmt(getattr(t, key))}: {n} tracer grains do "
+                          f"not fit; at most {fit} fit in the {g.width:g} x {g.height:g} d "
+                          f"silo at [spot] packing_fraction = {_fmt(s.packing_fraction)}")
+    if s.radius >= min(g.width, g.height) / 2:
+        raise ConfigError(f"[spot] radius = {_fmt(s.radius)}: must be below half the smaller "
+                          f"of width and height ({min(g.width, g.height) / 2:g})")
+    samples = c.run.spots // t.sample_interval + 2
+    if n and 16 * n * samples > MAX_TRAJECTORY_BYTES:
+        raise ConfigError(f"[tracers] sample_interval = {t.sample_interval}: {samples} samples "
+                          f"of {n} tracers take {16 * n * samples / 2**30:.1f} GiB, more than "
+                          f"{MAX_TRAJECTORY_BYTES / 2**30:g} GiB; sample less often")
 
 
 def _check_couette(c: Config) -> None:

@@ -49,6 +49,7 @@ class Realization:
     counters: dict[str, int]
     seconds: float
     seed: int = 0
+    tracers: object = None      # the first realization's TracerRun, where there are tracers
 
 
 FAULT_ENV = "MCSPOT_FAULT"
@@ -71,8 +72,9 @@ def run_realization(cfg: Config, index: int) -> Realization:
     geometry = make_geometry(cfg)
     rng = np.random.default_rng(realization_seed(cfg.run.seed, index))
     sums = geometry.walk(rng, cfg.run.spots)
+    tracers = getattr(sums, "tracers", None) if index == cfg.run.first_realization else None
     return Realization(index, geometry.fields(sums), sums.occupancy, geometry.counters(sums),
-                       time.perf_counter() - start, cfg.run.seed)
+                       time.perf_counter() - start, cfg.run.seed, tracers)
 
 
 @dataclass
@@ -87,6 +89,7 @@ class EnsembleResult:
     complete: bool = False
     per_realization_steps: list[int] = field(default_factory=list)
     keys: list[tuple[int, int]] = field(default_factory=list)   # (seed, spawn key) each
+    tracers: object = None      # trajectories of the first realization (silo.TracerRun)
 
     @property
     def realizations(self) -> int:
@@ -105,6 +108,8 @@ class EnsembleResult:
         self.compute_seconds += r.seconds
         self.per_realization_steps.append(int(r.counters["spot_steps"]))
         self.keys.append((r.seed, r.index))
+        if r.tracers is not None:
+            self.tracers = r.tracers
 
     @classmethod
     def empty(cls, geometry) -> "EnsembleResult":

@@ -14,6 +14,10 @@ Layout (schema 1)::
     /continuum/<name>       continuum prediction on the same grid
     /continuum/nuisance/<name>   its response to the geometry's one nuisance parameter
                             (attrs: name; e.g. the silo's source offset δ, per step)
+    /h5md, /particles/tracers/...   where there are tracers: the first realization's
+                            trajectories in H5MD 1.1 layout (position/{step, time, value},
+                            id, box, discharge_step) and /observables/tracer_dispersion
+                            (the horizontal dispersion against distance fallen, b_p)
     /run                    spawn_keys and realization_seeds (realization i used
                             SeedSequence(realization_seeds[i], spawn_key=spawn_keys[i])),
                             steps per realization; attrs: spot and step counts (their names
@@ -70,6 +74,7 @@ class ResultFile:
     visits: np.ndarray
     run: dict
     attrs: dict
+    tracers: dict | None = None
 
 
 def _dataset(group, name, data):
@@ -86,7 +91,7 @@ def write_result(path, cfg: Config, grid: Grid, stats: dict[str, RunningStats],
                  field_meta: dict[str, tuple[str, str]], visits: np.ndarray,
                  continuum: dict[str, np.ndarray], continuum_attrs: dict,
                  nuisance_name: str, nuisance_response: dict[str, np.ndarray], run_attrs: dict, spawn_keys: np.ndarray, steps_per_realization,
-                 complete: bool, realization_seeds=None) -> None:
+                 complete: bool, realization_seeds=None, tracers: dict | None = None) -> None:
     """Write a result file atomically: into ``path.tmp-PID``, then renamed to ``path``.
     ``realization_seeds``: the master seed of each realization (default: ``[run] seed``).
 
@@ -159,6 +164,8 @@ def write_result(path, cfg: Config, grid: Grid, stats: dict[str, RunningStats],
         _dataset(r, "realization_seeds", np.asarray(realization_seeds, dtype=np.int64))
         _dataset(r, "steps_per_realization",
                  np.asarray(steps_per_realization, dtype=np.int64))
+        if tracers is not None:
+            _write_h5md(f, tracers)
     tmp = f"{path}.tmp-{os.getpid()}"
     try:
         with open(tmp, "wb") as fh:
@@ -172,6 +179,53 @@ def write_result(path, cfg: Config, grid: Grid, stats: dict[str, RunningStats],
     except BaseException:
         remove_quietly(tmp)
         raise
+
+
+def _write_h5md(f, t: dict) -> None:
+    """Trajectories in H5MD 1.1 layout; ``t`` as made by ``Silo.tracer_summary``."""
+    h = f.create_group("h5md")
+    h.attrs["version"] = np.array([1, 1], dtype=np.int32)
+    h.create_group("author").attrs["name"] = "mcspot"
+    creator = h.create_group("creator")
+    creator.attrs["name"] = PROGRAM
+    creator.attrs["version"] = __version__
+    p = f.create_group("particles/tracers")
+    box = p.create_group("box")
+    box.attrs["dimension"] = np.int32(2)
+    box.attrs["boundary"] = np.array([b"none", b"none"])
+    _dataset(box, "edges", np.asarray(t["edges"], dtype=float))
+    _dataset(box, "origin", np.asarray(t["origin"], dtype=float))
+    pos = p.create_group("position")
+    step = _dataset(pos, "step", np.asarray(t["step"], dtype=np.int64))
+    step.attrs["unit"] = "spots injected"
+    time = _dataset(pos, "time", np.asarray(t["time"], dtype=float))
+    time.attrs["unit"] = "spot step"
+    value = _dataset(pos, "value", t["samples"])
+    value.attrs["unit"] = "d"
+    value.attrs["description"] = "(x, z) per sample and tracer; NaN once discharged"
+    _dataset(p, "id", np.arange(t["samples"].shape[1], dtype=np.int64))
+    d = _dataset(p, "discharge_step", t["exit_step"])
+    d.attrs["description"] = ("global spot step at which each tracer left through the orifice; "
+                              "-1: still inside at the end")
+    o = f.create_group("observables/tracer_dispersion")
+    for key in ("fall", "value", "sem", "count"):
+        _dataset(o, key, t["dispersion"][key])
+    o.attrs["description"] = ("variance of the horizontal displacement within groups of tracers "
+                              "that started in the same bin, against the distance fallen (d)")
+    o.attrs["b_p"] = t["b_p"]
+    o.attrs["b_p_sem"] = t["b_p_sem"]
+
+
+def _read_h5md(f) -> dict | None:
+    if "particles/tracers" not in f:
+        return None
+    p = f["particles/tracers"]
+    o = f["observables/tracer_dispersion"]
+    return {"samples": p["position/value"][()], "step": p["position/step"][()],
+            "time": p["position/time"][()], "exit_step": p["discharge_step"][()],
+            "edges": p["box/edges"][()], "origin": p["box/origin"][()],
+            "dispersion": {key: o[key][()] for key in ("fall", "value", "sem", "count")},
+            "b_p": float(o.attrs["b_p"]), "b_p_sem": float(o.attrs["b_p_sem"])}
 
 
 def remove_quietly(path):
@@ -227,7 +281,7 @@ def read_result(path) -> ResultFile:
                                    "realization_seeds",
                                    np.full(len(f["run/spawn_keys"]), cfg.run.seed))[()],
                                "steps_per_realization": f["run/steps_per_realization"][()]},
-                              dict(f.attrs))
+                              dict(f.attrs), _read_h5md(f))
     except ResultFileError:
         raise
     except (KeyError, OSError, ValueError, TypeError, ConfigError) as exc:

@@ -1,4 +1,5 @@
-"""Plain-NumPy reference of the seed-rule box walk: all live spots advance together.
+"""Plain-NumPy references: the seed-rule box walk (all live spots advance together), the
+annulus walk, and the tracer update.
 
 Same physics and estimators as ``kernels.walk_box_seed_rule`` (midpoint crediting, folded
 reflections, absorbing top) but written with whole-array NumPy operations. It serves as the
@@ -100,3 +101,25 @@ def walk_annulus(rng, rule, x, y, burn_in, steps, substeps, step, backward, r_in
         folded = np.where(re > r_out, 2 * r_out - re, np.where(re < r_in, 2 * r_in - re, re))
         x, y = x * folded / re, y * folded / re
     return np.moveaxis(sums.reshape(3, nr, nt), 0, -1), x.size * steps
+
+
+def move_tracers(tx, tz, mx, mz, dx, dz, influence, x_left, x_right, z_top, z_bottom=0.0,
+                 exit_lo=-np.inf, exit_hi=-np.inf, alive=None):
+    """Brute-force ``kernels.move_tracers``: every tracer's distance to the credit point,
+    in place. ``influence``: a ``mcspot.tracers.Influence``; ``alive`` (bool, updated):
+    tracers not yet discharged through [exit_lo, exit_hi] at the bottom. Returns the
+    number moved."""
+    near = (tx - mx) ** 2 + (tz - mz) ** 2 < influence.radius ** 2
+    if alive is not None:
+        near &= alive
+    i = np.flatnonzero(near)
+    w = influence((tx[i] - mx) ** 2 + (tz[i] - mz) ** 2)
+    x, z = tx[i] - w * dx, tz[i] - w * dz
+    outside = (x < x_left) | (x > x_right)
+    x = np.where(outside, reflect_into(x, x_left, x_right)[0], x)
+    gone = (z < z_bottom) & (x >= exit_lo) & (x <= exit_hi)
+    z = np.where((z < z_bottom) & ~gone, 2.0 * z_bottom - z, np.where(z > z_top, 2.0 * z_top - z, z))
+    if alive is not None:
+        alive[i[gone]] = False
+    tx[i], tz[i] = x, z
+    return len(i)

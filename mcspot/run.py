@@ -20,7 +20,13 @@ from .config import Config, ConfigError, differences
 from .ensemble import EnsembleResult, RunFailed, RunInterrupted, run_ensemble
 from .geometry import make_geometry
 from .io import ResultFile, ResultFileError, read_result, write_result
+from .silo import TracerRun
 from .stats import RunningStats
+
+
+def tracer_run_from_file(stored: dict) -> TracerRun:
+    """The stored first-realization trajectories, to be written again on resume."""
+    return TracerRun(stored["samples"], stored["exit_step"], None, 0)
 
 # what a resumed run may change: how many realizations, how they are computed, when to stop
 RESUMABLE = {"run": ("realizations", "workers", "target_field", "target_rel_sem"),
@@ -47,7 +53,8 @@ def save(cfg: Config, path, result: EnsembleResult, continuum, response, refine:
          "compute_seconds": result.compute_seconds, "wall_seconds": result.wall_seconds,
          **(extra or {})},
         np.asarray(keys, dtype=np.int64)[:, None], result.per_realization_steps,
-        complete=result.complete, realization_seeds=seeds)
+        complete=result.complete, realization_seeds=seeds,
+        tracers=None if result.tracers is None else geometry.tracer_summary(result.tracers))
 
 
 def ensemble_from_file(saved: ResultFile) -> EnsembleResult:
@@ -65,7 +72,8 @@ def ensemble_from_file(saved: ResultFile) -> EnsembleResult:
                           float(saved.run.get("wall_seconds", 0.0)),
                           int(saved.attrs["realizations_requested"]),
                           bool(saved.attrs["complete"]),
-                          [int(n) for n in saved.run["steps_per_realization"]], keys)
+                          [int(n) for n in saved.run["steps_per_realization"]], keys,
+                          None if saved.tracers is None else tracer_run_from_file(saved.tracers))
 
 
 def _check_resumable(saved: ResultFile, cfg: Config) -> None:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import kernels
+from . import kernels, tracers as tr
 from .config import Config
 from .continuum import (automatic_refinement, kinematic_velocity_z, segment_overlap,
                         solve_box_fokker_planck)
@@ -26,6 +26,31 @@ FIELDS = {
     "velocity_x": ("d/step", "bare grain velocity, x component, for the configured discharge"),
     "velocity_z": ("d/step", "bare grain velocity, z component, for the configured discharge"),
 }
+TRACER_FIELDS = {
+    "tracer_velocity_x": ("d/step", "tracer velocity, x component, in the units of velocity_x "
+                          "(so: velocity_x smoothed by the normalised influence function)"),
+    "tracer_velocity_z": ("d/step", "tracer velocity, z component, in the units of velocity_z"),
+}
+
+
+@dataclass(frozen=True)
+class TracerSetup:
+    """The tracers of a silo run (``[spot]`` influence and ``[tracers]``)."""
+    influence: tr.Influence
+    count: int
+    initial: str
+    sample_interval: int
+
+
+@dataclass(frozen=True)
+class TracerRun:
+    """What one realization's tracers did: positions sampled every ``sample_interval``
+    spots (NaN once discharged), the exit step of each (−1: still inside), and the
+    displacement sums per bin (of the position before each move)."""
+    samples: np.ndarray
+    exit_step: np.ndarray
+    flux: np.ndarray
+    updates: int
 
 
 @dataclass(frozen=True)
@@ -38,13 +63,13 @@ class RealizationSums:
     exited: int
     stuck: int
     steps: int
+    tracers: TracerRun | None = None
 
 
 @dataclass(frozen=True)
 class Silo:
     """The silo geometry; its methods are what the ensemble driver, the writer and the
     comparison use of any geometry (see ``mcspot.geometry``)."""
-    FIELDS = FIELDS
     NUISANCE = "source offset (steps)"
 
     width: float
@@ -55,6 +80,11 @@ class Silo:
     discharge: float
     max_steps: int
     grid: Grid
+    tracers: TracerSetup | None = None
+
+    @property
+    def FIELDS(self) -> dict:
+        return {**FIELDS, **TRACER_FIELDS} if self.tracers else FIELDS
 
     @classmethod
     def from_config(cls, cfg: Config) -> "Silo":
@@ -62,12 +92,25 @@ class Silo:
         half = g.width / 2.0
         lo = max(-half, g.orifice_center - g.orifice_width / 2.0)
         hi = min(half, g.orifice_center + g.orifice_width / 2.0)
+        n = cfg.tracers.number(g.width * g.height)
+        setup = None
+        if n:
+            sp = cfg.spot
+            setup = TracerSetup(tr.Influence(sp.influence, sp.radius, sp.free_volume,
+                                             sp.packing_fraction),
+                                n, cfg.tracers.initial, cfg.tracers.sample_interval)
         return cls(g.width, g.height, lo, hi, cfg.spot.step, cfg.flow.discharge,
-                   cfg.walk.max_steps, Grid.covering(-half, half, 0.0, g.height, cfg.grid.spacing))
+                   cfg.walk.max_steps, Grid.covering(-half, half, 0.0, g.height, cfg.grid.spacing),
+                   setup)
 
     def describe(self) -> str:
-        return (f"silo {self.width:g} x {self.height:g} d, orifice "
+        text = (f"silo {self.width:g} x {self.height:g} d, orifice "
                 f"{self.orifice_hi - self.orifice_lo:g} d, L = {self.step:g} d, seed rule")
+        t = self.tracers
+        if t:
+            text += (f"; {t.count} tracers ({t.initial}), {t.influence.kind} influence, "
+                     f"R_s = {t.influence.radius:g} d, V_s = {t.influence.free_volume:g} d^2")
+        return text
 
     @property
     def x_left(self) -> float:
@@ -87,25 +130,77 @@ class Silo:
         sums = np.zeros((*self.grid.shape, 3))
         field, fx0, fz0, fhx, fhz = self.drift_field()
         g = self.grid
-        exited, stuck, steps = kernels.walk_box_seed_rule(
+        state, cells, influence, tsums, samples, interval = self._tracer_state(rng, n_spots)
+        exited, stuck, steps, updates = kernels.walk_box(
             rng, n_spots, self.step, self.x_left, self.x_right, 0.0, self.height,
             self.orifice_lo, self.orifice_hi, field, fx0, fz0, fhx, fhz,
-            g.x_lo, g.z_lo, g.hx, g.hz, sums, self.max_steps)
+            g.x_lo, g.z_lo, g.hx, g.hz, sums, self.max_steps,
+            state, cells, influence, tsums, samples, interval)
+        run = TracerRun(samples, state[2], tsums, updates) if self.tracers else None
         return RealizationSums(sums[..., 0], sums[..., 1], sums[..., 2], n_spots, exited,
-                               stuck, steps)
+                               stuck, steps, run)
+
+    def _tracer_state(self, rng, n_spots):
+        """The kernel's tracer arguments: empty arrays when there are no tracers."""
+        t = self.tracers
+        if not t:
+            none = np.empty(0)
+            index = np.empty(0, dtype=np.int64)
+            return ((none, none, index, index),
+                    (np.full(1, -1, dtype=np.int64), index, index, index, 0.0, 0.0, 1.0, 1, 1),
+                    (0, 1.0, 0.0, 1.0), np.zeros((1, 1, 2)), np.empty((0, 0, 2)), 1)
+        tx, tz = tr.initial_positions(rng, t.count, t.initial, self.x_left, self.x_right,
+                                      self.height)
+        exit_step = np.full(t.count, -1, dtype=np.int64)
+        x0, z0, h, ncx, ncz = tr.cell_list(self.x_left, self.x_right, self.height,
+                                           t.influence.radius)
+        head = np.empty(ncx * ncz, dtype=np.int64)
+        nxt, prv, cell = (np.empty(t.count, dtype=np.int64) for _ in range(3))
+        kernels.build_cells(tx, tz, exit_step, x0, z0, h, ncx, ncz, head, nxt, prv, cell)
+        samples = np.full((-(-n_spots // t.sample_interval) + 1, t.count, 2), np.nan)
+        return ((tx, tz, exit_step, np.empty(t.count, dtype=np.int64)),
+                (head, nxt, prv, cell, x0, z0, h, ncx, ncz), t.influence.kernel_args(),
+                np.zeros((*self.grid.shape, 2)), samples, t.sample_interval)
 
     @staticmethod
     def counters(sums: RealizationSums) -> dict[str, int]:
         """Whole-number tallies of one realization, summed over the ensemble."""
-        return {"spots": sums.injected, "spots_exited": sums.exited,
-                "spots_stuck": sums.stuck, "spot_steps": sums.steps}
+        out = {"spots": sums.injected, "spots_exited": sums.exited,
+               "spots_stuck": sums.stuck, "spot_steps": sums.steps}
+        if sums.tracers is not None:
+            t = sums.tracers
+            out.update(tracers=len(t.exit_step), tracers_discharged=int((t.exit_step >= 0).sum()),
+                       tracer_updates=t.updates)
+        return out
 
     def fields(self, sums: RealizationSums) -> dict[str, np.ndarray]:
         """Per-realization estimates of the FIELDS from the kernel's sums."""
         scale = self.discharge / (sums.injected * self.grid.bin_areas)
-        return {"spot_density": scale * sums.occupancy,
-                "velocity_x": -scale * sums.flux_x,
-                "velocity_z": -scale * sums.flux_z}
+        out = {"spot_density": scale * sums.occupancy,
+               "velocity_x": -scale * sums.flux_x,
+               "velocity_z": -scale * sums.flux_z}
+        if sums.tracers is not None:
+            # Σ Δp over the tracers in a bin, over their mean number there, is the mean
+            # smoothed displacement −(w * ΣΔR); φ_p / V_s turns w into the unit-integral ŵ,
+            # so this is ŵ * velocity in velocity's units (0 in a bin no tracer visited)
+            inf = self.tracers.influence
+            count = self.tracer_counts(sums.tracers.samples)
+            factor = np.divide(self.discharge * inf.packing_fraction
+                               / (sums.injected * inf.free_volume), count,
+                               out=np.zeros_like(count), where=count > 0)
+            out["tracer_velocity_x"] = factor * sums.tracers.flux[..., 0]
+            out["tracer_velocity_z"] = factor * sums.tracers.flux[..., 1]
+        return out
+
+    def tracer_counts(self, samples: np.ndarray) -> np.ndarray:
+        """Tracers per bin, averaged over the samples but the last (one before every
+        ``sample_interval`` spots: the time average of the tracers that moved)."""
+        g = self.grid
+        inside = samples[:-1] if len(samples) > 1 else samples
+        x, z = inside[..., 0].ravel(), inside[..., 1].ravel()
+        ok = np.isfinite(x)
+        counts, _, _ = np.histogram2d(x[ok], z[ok], bins=(g.x_edges, g.z_edges))
+        return counts / len(inside)
 
     def continuum(self, refine: int = 0) -> tuple[dict[str, np.ndarray], int]:
         """Continuum FIELDS averaged over the bins, the kinematic-model u_z at bin centres,
@@ -133,7 +228,7 @@ class Silo:
         out = {}
         for name, values in self._continuum_on(2 * factor, coarsen=False).items():
             # ghost cells mirrored in the walls; u_x changes sign under the mirror
-            parity = -1.0 if name == "velocity_x" else 1.0
+            parity = -1.0 if name.endswith("velocity_x") else 1.0
             padded = np.concatenate([parity * values[:1], values, parity * values[-1:]])
             second = (padded[2:] - 2.0 * values + padded[:-2]) / fine.hx ** 2
             out[name] = self.grid.coarsen(0.5 * self.step ** 2 * second, 2 * factor)
@@ -150,6 +245,10 @@ class Silo:
         sol = solve_box_fokker_planck(fine, moments, source)
         values = {"spot_density": sol.density, "velocity_x": -sol.flux_x,
                   "velocity_z": -sol.flux_z}
+        if self.tracers:
+            stencil = self.tracers.influence.normalised_stencil(fine.hx, fine.hz)
+            values["tracer_velocity_x"] = tr.smooth(values["velocity_x"], stencil)
+            values["tracer_velocity_z"] = tr.smooth(values["velocity_z"], stencil)
         if not coarsen:
             return values
         return {name: self.grid.coarsen(v, factor) for name, v in values.items()}
@@ -174,3 +273,21 @@ class Silo:
 
     def analysis(self, fields: dict, continuum: dict) -> dict:
         return {}
+
+    def tracer_summary(self, run: TracerRun) -> dict:
+        """What the result file keeps of the first realization's tracers: trajectories,
+        discharge steps, and the horizontal dispersion against distance fallen with b_p."""
+        t = self.tracers
+        step = np.arange(run.samples.shape[0], dtype=np.int64) * t.sample_interval
+        group = np.nan_to_num(run.samples[0], nan=0.0)
+        g = self.grid
+        ix = np.clip(((group[:, 0] - g.x_lo) / g.hx).astype(np.int64), 0, g.shape[0] - 1)
+        iz = np.clip(((group[:, 1] - g.z_lo) / g.hz).astype(np.int64), 0, g.shape[1] - 1)
+        fall, value, sem, count = tr.msd_against_fall(run.samples, ix * g.shape[1] + iz,
+                                                      np.arange(0.0, self.height + 1.0, 1.0))
+        b_p, b_p_sem = tr.diffusion_length(fall, value, sem, count)
+        return {"samples": run.samples, "exit_step": run.exit_step, "step": step,
+                "time": step / self.discharge, "edges": [self.width, self.height],
+                "origin": [self.x_left, 0.0],
+                "dispersion": {"fall": fall, "value": value, "sem": sem, "count": count},
+                "b_p": b_p, "b_p_sem": b_p_sem}

@@ -1,0 +1,145 @@
+"""Grain tracers in the silo: what they mean (the kernels only move arrays).
+
+Influence functions (docs/physics.md §6). A spot of free area V_s stepping ΔR moves the
+tracer at p by −w(|p − m|) ΔR, m the step's credit point. w is normalised so that the grain
+area displaced is V_s ΔR: φ_p ∫ w dA = V_s, φ_p the packing fraction of the grains. Then
+for tracers spread uniformly at n per unit area, each standing for the grain area φ_p / n,
+Σ (φ_p / n) Δp = −V_s ΔR in expectation.
+
+- uniform: w = V_s / (φ_p π R_s²) for r < R_s;
+- gaussian: w = w₀ exp(−r² / 2σ²) for r < R_s, σ = R_s / 2, with
+  w₀ = V_s / (φ_p 2πσ² (1 − exp(−R_s² / 2σ²))).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import kernels
+
+GAUSSIAN_SIGMA = 0.5        # σ / R_s of the truncated Gaussian
+
+
+@dataclass(frozen=True)
+class Influence:
+    kind: str
+    radius: float
+    free_volume: float
+    packing_fraction: float
+
+    @property
+    def sigma(self) -> float:
+        return GAUSSIAN_SIGMA * self.radius
+
+    @property
+    def peak(self) -> float:
+        """w₀: w at r = 0."""
+        area = self.free_volume / self.packing_fraction       # ∫ w dA
+        if self.kind == "uniform":
+            return area / (np.pi * self.radius ** 2)
+        s2 = self.sigma ** 2
+        return area / (2.0 * np.pi * s2 * (1.0 - np.exp(-self.radius ** 2 / (2.0 * s2))))
+
+    def kernel_args(self) -> tuple:
+        """(kind code, R_s, w₀, 1/2σ²) for ``kernels.tracers``."""
+        code = kernels.UNIFORM if self.kind == "uniform" else kernels.GAUSSIAN
+        return (int(code), float(self.radius), float(self.peak),
+                float(1.0 / (2.0 * self.sigma ** 2)))
+
+    def __call__(self, r2: np.ndarray) -> np.ndarray:
+        """w at squared distances ``r2`` (NumPy)."""
+        w = np.full(np.shape(r2), self.peak) if self.kind == "uniform" else \
+            self.peak * np.exp(-np.asarray(r2) / (2.0 * self.sigma ** 2))
+        return np.where(np.asarray(r2) < self.radius ** 2, w, 0.0)
+
+    def normalised_stencil(self, hx: float, hz: float, oversample: int = 8) -> np.ndarray:
+        """ŵ = φ_p w / V_s (unit integral) integrated over cells of hx × hz centred on a
+        cell-centred stencil, by ``oversample``² midpoint sub-cells per cell."""
+        nx = int(np.ceil(self.radius / hx - 0.5)) + 1
+        nz = int(np.ceil(self.radius / hz - 0.5)) + 1
+        sub_x = (np.arange(oversample) + 0.5) / oversample - 0.5
+        sub_z = (np.arange(oversample) + 0.5) / oversample - 0.5
+        xs = (np.arange(-nx, nx + 1)[:, None] + sub_x[None, :]).ravel() * hx
+        zs = (np.arange(-nz, nz + 1)[:, None] + sub_z[None, :]).ravel() * hz
+        r2 = xs[:, None] ** 2 + zs[None, :] ** 2
+        w = self(r2) * (hx * hz / oversample ** 2) * self.packing_fraction / self.free_volume
+        return w.reshape(2 * nx + 1, oversample, 2 * nz + 1, oversample).sum(axis=(1, 3))
+
+
+def smooth(values: np.ndarray, stencil: np.ndarray) -> np.ndarray:
+    """Cell values convolved with a cell stencil; zero outside the cells (no spots credit
+    there, since credit points are folded inside)."""
+    from scipy.signal import fftconvolve
+    return fftconvolve(values, stencil, mode="same")
+
+
+def initial_positions(rng: np.random.Generator, n: int, start: str, x_left: float,
+                      x_right: float, height: float) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` tracers: a square-ish lattice filled row by row from the bottom (each point the
+    centre of its lattice cell), or uniform at random."""
+    width = x_right - x_left
+    if start == "random":
+        return x_left + width * rng.random(n), height * rng.random(n)
+    nx = max(1, int(round(np.sqrt(n * width / height))))
+    nz = -(-n // nx)
+    k = np.arange(n)
+    return x_left + (k % nx + 0.5) * width / nx, (k // nx + 0.5) * height / nz
+
+
+def cell_list(x_left: float, x_right: float, height: float, radius: float):
+    """Cells of the neighbour search: (x0, z0, h, ncx, ncz), with h >= R_s."""
+    ncx = max(1, int((x_right - x_left) // radius))
+    ncz = max(1, int(height // radius))
+    h = max((x_right - x_left) / ncx, height / ncz)
+    return x_left, 0.0, h, ncx, ncz
+
+
+def msd_against_fall(samples: np.ndarray, group: np.ndarray, fall_edges: np.ndarray):
+    """Horizontal dispersion against distance fallen.
+
+    Tracers are grouped by ``group`` (their starting bin); at every sample, the variance of
+    the horizontal displacement x − x₀ within each group (tracers still inside, at least 4)
+    removes the group's mean flow. These variances are averaged per bin of the group's mean
+    fall z₀ − z. Returns (mean fall, dispersion, its sem over the groups, groups) per bin."""
+    x0, z0 = samples[0, :, 0], samples[0, :, 1]
+    ng = int(group.max()) + 1
+    nb = len(fall_edges) - 1
+    rows = []
+    for k in range(samples.shape[0]):
+        dx = samples[k, :, 0] - x0
+        fall = z0 - samples[k, :, 1]
+        ok = np.isfinite(dx)
+        g = group[ok]
+        n = np.bincount(g, minlength=ng).astype(float)
+        s1 = np.bincount(g, dx[ok], ng)
+        s2 = np.bincount(g, dx[ok] ** 2, ng)
+        f1 = np.bincount(g, fall[ok], ng)
+        use = n >= 4
+        mean = s1[use] / n[use]
+        rows.append(np.column_stack([f1[use] / n[use],
+                                     (s2[use] - n[use] * mean ** 2) / (n[use] - 1)]))
+    fall, var = np.concatenate(rows).T if rows else (np.empty(0), np.empty(0))
+    idx = np.digitize(fall, fall_edges) - 1
+    keep = (idx >= 0) & (idx < nb)
+    idx, fall, var = idx[keep], fall[keep], var[keep]
+    count = np.bincount(idx, minlength=nb)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean_fall = np.bincount(idx, fall, nb) / count
+        msd = np.bincount(idx, var, nb) / count
+        spread = np.bincount(idx, var ** 2, nb) / count - msd ** 2
+        sem = np.sqrt(np.maximum(spread, 0.0) / np.maximum(count - 1, 1))
+    return mean_fall, msd, sem, count
+
+
+def diffusion_length(mean_fall, msd, sem, count, min_count: int = 20) -> tuple[float, float]:
+    """b_p from ⟨Δx²⟩ = 2 b_p Δz: the weighted least-squares slope through the origin, /2.
+    Returns (b_p, its standard error from the per-bin errors, which treats the bins as
+    independent)."""
+    use = (count >= min_count) & np.isfinite(msd) & (sem > 0) & (mean_fall > 0)
+    if use.sum() < 2:
+        return float("nan"), float("nan")
+    z, y, s = mean_fall[use], msd[use], sem[use]
+    wgt = 1.0 / s ** 2
+    slope = np.sum(wgt * z * y) / np.sum(wgt * z * z)
+    return 0.5 * slope, 0.5 / np.sqrt(np.sum(wgt * z * z))

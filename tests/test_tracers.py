@@ -1,0 +1,222 @@
+"""Grain tracers: influence normalisation, neighbour search, boundaries, the tracer velocity
+field against the smoothed bare field, determinism, output layout and bad input."""
+import h5py
+import numpy as np
+import pytest
+
+from mcspot import config, kernels
+from mcspot.compare import compare, compare_field
+from mcspot.geometry import make_geometry
+from mcspot.io import read_result
+from mcspot.reference import move_tracers as numpy_move_tracers
+from mcspot.run import run
+from mcspot.tracers import Influence, cell_list
+
+SILO = ["geometry.width=30", "geometry.height=36", "geometry.orifice_width=4", "spot.step=2",
+        "grid.spacing=2", "run.workers=1", "run.seed=5"]
+
+
+def _lattice_state(h, width=40.0, height=40.0, radius=2.5):
+    """Tracers on a square lattice of spacing h over [-width/2, width/2] × [0, height],
+    in a cell list; returns the arrays move_tracers takes."""
+    xs = np.arange(-width / 2 + h / 2, width / 2, h)
+    zs = np.arange(h / 2, height, h)
+    tx, tz = (a.ravel().copy() for a in np.meshgrid(xs, zs, indexing="ij"))
+    n = len(tx)
+    exit_step = np.full(n, -1, dtype=np.int64)
+    x0, z0, ch, ncx, ncz = cell_list(-width / 2, width / 2, height, radius)
+    head = np.empty(ncx * ncz, dtype=np.int64)
+    nxt, prv, cell = (np.empty(n, dtype=np.int64) for _ in range(3))
+    kernels.build_cells(tx, tz, exit_step, x0, z0, ch, ncx, ncz, head, nxt, prv, cell)
+    return tx, tz, exit_step, head, nxt, prv, cell, (x0, z0, ch, ncx, ncz), np.empty(n, np.int64)
+
+
+def _move(state, inf, mx, mz, dx, dz, width=40.0, height=40.0, tsums=None):
+    tx, tz, exit_step, head, nxt, prv, cell, (x0, z0, ch, ncx, ncz), near = state
+    if tsums is None:
+        tsums = np.zeros((1, 1, 2))
+    kind, radius, w0, inv = inf.kernel_args()
+    return kernels.move_tracers(mx, mz, dx, dz, kind, radius, w0, inv, tx, tz, exit_step,
+                                head, nxt, prv, cell, x0, z0, ch, ncx, ncz, near, -width / 2,
+                                width / 2, 0.0, height, -1.0, 1.0, 1, tsums, 0.0, 0.0, 1.0, 1.0)
+
+
+@pytest.mark.parametrize("kind", ["uniform", "gaussian"])
+def test_influence_integrates_to_free_volume_over_packing(kind):
+    """φ_p ∫ w dA = V_s: the normalisation, by quadrature on a fine polar grid."""
+    inf = Influence(kind, 2.5, 0.15, 0.8)
+    r = (np.arange(200_000) + 0.5) * (2.5 / 200_000)
+    integral = np.sum(inf(r * r) * 2 * np.pi * r) * (2.5 / 200_000)
+    # midpoint rule: error ≤ R³ max|w''| / 24n², far below 1e-9 here
+    assert abs(0.8 * integral - 0.15) < 1e-9
+
+
+@pytest.mark.parametrize("kind", ["uniform", "gaussian"])
+def test_step_moves_exactly_the_tracers_within_the_radius(kind):
+    """The cell-list kernel moves the tracers within R_s of the credit point by exactly
+    −w ΔR, and no others, as the brute-force NumPy reference does, for many steps."""
+    inf = Influence(kind, 2.5, 0.15, 0.8)
+    state = _lattice_state(0.37)
+    tx, tz = state[0], state[1]
+    ref_x, ref_z = tx.copy(), tz.copy()
+    rng = np.random.default_rng(1)
+    for _ in range(300):
+        mx, mz = rng.uniform(-12, 12), rng.uniform(8, 32)
+        dx, dz = rng.normal(0, 3), rng.normal(3, 3)
+        moved = _move(state, inf, mx, mz, dx, dz)
+        inside = numpy_move_tracers(ref_x, ref_z, mx, mz, dx, dz, inf, -20.0, 20.0, 40.0)
+        assert moved == inside
+    # the uniform case is the same arithmetic, to the last bit; the Gaussian's exp differs
+    # between numba and NumPy by an ulp or so of w (~1e-2), times |ΔR| (~10), per step
+    tol = 0.0 if kind == "uniform" else 300 * 10 * 1e-2 * 4e-16
+    assert np.max(np.abs(tx - ref_x)) <= tol and np.max(np.abs(tz - ref_z)) <= tol
+
+
+@pytest.mark.parametrize("kind", ["uniform", "gaussian"])
+def test_displaced_area_per_step_is_free_volume_times_step(kind):
+    """Σ (φ_p/n) Δp = −V_s ΔR for tracers spread uniformly: averaged over the credit point's
+    place in the lattice cell (where the lattice sum is exact in expectation), to the
+    standard error of that average."""
+    h, vs, phi = 0.5, 0.15, 0.8
+    inf = Influence(kind, 2.5, vs, phi)
+    state = _lattice_state(h)
+    tx0, tz0 = state[0].copy(), state[1].copy()
+    rng = np.random.default_rng(2)
+    area = phi * h * h          # grain area each tracer stands for: φ_p / n
+    ratios = []
+    for _ in range(2000):
+        state[0][:], state[1][:] = tx0, tz0
+        kernels.build_cells(state[0], state[1], state[2], *state[7], *state[3:7])
+        mx, mz = rng.uniform(0, h), 20 + rng.uniform(0, h)
+        dx, dz = 0.3, 1.7
+        _move(state, inf, mx, mz, dx, dz)
+        total = area * np.array([np.sum(state[0] - tx0), np.sum(state[1] - tz0)])
+        ratios.append(total / (-vs * np.array([dx, dz])))
+    ratios = np.array(ratios)
+    mean, sem = ratios.mean(axis=0), ratios.std(axis=0, ddof=1) / np.sqrt(len(ratios))
+    assert np.all(np.abs(mean - 1.0) < 4 * sem + 1e-12), (mean, sem)
+    # the lattice sum itself is within the circle's boundary layer of the integral:
+    # |N h² − π R²| ≤ π((R + h/√2)² − (R − h/√2)²) = 2√2 π R h (uniform; the Gaussian's
+    # jump at R_s is e⁻² of its peak, and its smooth part's lattice error ~exp(−2π²σ²/h²))
+    assert np.all(np.abs(ratios - 1.0) <= 2 * np.sqrt(2) * h / 2.5 + 1e-12)
+
+
+def _silo_run(extra, seed=5, realizations=1):
+    cfg = config.load(assignments=SILO + [f"run.seed={seed}",
+                                          f"run.realizations={max(realizations, 2)}"] + extra)
+    geometry = make_geometry(cfg)
+    return cfg, geometry, geometry.walk(np.random.default_rng(seed), cfg.run.spots)
+
+
+@pytest.mark.parametrize("initial", ["lattice", "random"])
+def test_tracers_conserved_and_inside_walls(initial):
+    """Every tracer is inside or discharged through the orifice (with its exit step);
+    none is lost; those inside lie between the walls, above the bottom, below the top."""
+    cfg, geometry, sums = _silo_run(["tracers.count=1000", "run.spots=3000",
+                                     f"tracers.initial={initial}", "tracers.sample_interval=50"])
+    t = sums.tracers
+    final = t.samples[-1]
+    gone = t.exit_step >= 0
+    assert gone.sum() > 100                       # the silo drains
+    assert np.all(np.isnan(final[gone])) and np.all(np.isfinite(final[~gone]))
+    assert geometry.counters(sums)["tracers"] == 1000
+    assert geometry.counters(sums)["tracers_discharged"] == gone.sum()
+    assert np.all((t.exit_step[gone] >= 1) & (t.exit_step[gone] <= sums.steps))
+    # a discharged tracer stays discharged: NaN in every sample after it first is
+    first_nan = np.argmax(np.isnan(t.samples[:, :, 0]), axis=0)
+    for k in np.flatnonzero(gone)[:50]:
+        assert np.all(np.isnan(t.samples[first_nan[k]:, k, 0]))
+    x, z = final[~gone].T
+    assert np.all((x >= geometry.x_left) & (x <= geometry.x_right))
+    assert np.all((z >= 0.0) & (z <= geometry.height))
+    # discharged tracers left from above the orifice: their last position inside was near it
+    last = t.samples[first_nan[gone] - 1, np.flatnonzero(gone)]
+    assert np.all(np.abs(last[:, 0]) < 2 + 2.5 + 6) and np.all(last[:, 1] < 10)
+
+
+def test_tracer_velocity_agrees_with_smoothed_bare_field(tmp_path):
+    """The tracer velocity field is the bare (midpoint) velocity field convolved with the
+    normalised influence function, computed on the continuum side with scipy. Random
+    starts make every bin's tracers a uniform sample of it."""
+    cfg = config.load(assignments=SILO + ["tracers.count=1100", "tracers.initial=random",
+                                          "spot.free_volume=0.002",
+                                          "run.spots=4000", "run.realizations=24",
+                                          "spot.influence=gaussian", "compare.min_visits=500"])
+    run(cfg, tmp_path / "t.h5", workers=2)
+    result = read_result(tmp_path / "t.h5")
+    c = {f.name: f for f in compare(result).fields}
+    for name in ("tracer_velocity_x", "tracer_velocity_z"):
+        assert c[name].dof > 100, name
+        assert c[name].agree, (name, c[name])
+    # and the test can tell: the same tracer field against the unsmoothed continuum fails
+    mask = make_geometry(cfg).comparison_mask(cfg.compare) & (result.visits >= 500)
+    f = result.fields["tracer_velocity_z"]
+    bare = compare_field("unsmoothed", f.mean, f.sem, 24, result.continuum["velocity_z"],
+                         mask, 1e-4, result.nuisance_response["velocity_z"])
+    assert not bare.agree and bare.chi2 > 2 * bare.dof
+
+
+def test_same_trajectories_for_one_and_two_workers(tmp_path, same_ensemble):
+    cfg = config.load(assignments=SILO + ["tracers.count=500", "run.spots=1000",
+                                          "run.realizations=4", "tracers.sample_interval=20"])
+    run(cfg, tmp_path / "one.h5", workers=1)
+    run(cfg, tmp_path / "two.h5", workers=2)
+    a, b = read_result(tmp_path / "one.h5"), read_result(tmp_path / "two.h5")
+    same_ensemble(a, b)
+    assert np.array_equal(a.tracers["samples"], b.tracers["samples"], equal_nan=True)
+    assert np.array_equal(a.tracers["exit_step"], b.tracers["exit_step"])
+
+
+def test_h5md_layout_and_resume(tmp_path, same_ensemble):
+    cfg = config.load(assignments=SILO + ["tracers.count=500", "run.spots=1000",
+                                          "run.realizations=4", "tracers.sample_interval=20"])
+    run(cfg, tmp_path / "full.h5")
+    with h5py.File(tmp_path / "full.h5") as f:
+        assert list(f["h5md"].attrs["version"]) == [1, 1]
+        assert f["h5md/creator"].attrs["name"] == "mcspot"
+        pos = f["particles/tracers/position"]
+        assert pos["value"].shape == (1000 // 20 + 1, 500, 2)
+        assert list(pos["step"][:3]) == [0, 20, 40]
+        assert pos["time"].shape == pos["step"].shape
+        assert list(f["particles/tracers/id"][:3]) == [0, 1, 2]
+        assert "b_p" in f["observables/tracer_dispersion"].attrs
+        for name in ("tracer_velocity_x", "tracer_velocity_z"):
+            assert set(f[f"fields/{name}"]) >= {"mean", "sem", "count"}
+    half = cfg.replace(run={"realizations": 2})
+    run(half, tmp_path / "part.h5")
+    run(cfg, tmp_path / "part.h5", resume=True)
+    a, b = read_result(tmp_path / "full.h5"), read_result(tmp_path / "part.h5")
+    same_ensemble(a, b)
+    assert np.array_equal(a.tracers["samples"], b.tracers["samples"], equal_nan=True)
+
+
+def test_no_tracers_by_default_and_same_walk():
+    """Without tracers nothing changes: no tracer fields, and the walk is the plain one."""
+    cfg = config.load(assignments=SILO + ["run.spots=300"])
+    geometry = make_geometry(cfg)
+    assert "tracer_velocity_z" not in geometry.FIELDS
+    sums = geometry.walk(np.random.default_rng(3), 300)
+    plain = np.zeros((*geometry.grid.shape, 3))
+    field, fx0, fz0, fhx, fhz = geometry.drift_field()
+    g = geometry.grid
+    kernels.walk_box_seed_rule(np.random.default_rng(3), 300, geometry.step, geometry.x_left,
+                               geometry.x_right, 0.0, geometry.height, geometry.orifice_lo,
+                               geometry.orifice_hi, field, fx0, fz0, fhx, fhz, g.x_lo, g.z_lo,
+                               g.hx, g.hz, plain, geometry.max_steps)
+    assert np.array_equal(sums.flux_z, plain[..., 2]) and sums.tracers is None
+
+
+@pytest.mark.parametrize("setting, words", [
+    ("spot.radius=0.3", "[spot] radius = 0.3: must be a spot radius R_s >= 0.5"),
+    ("spot.free_volume=1.0", "[spot] free_volume = 1.0: must be a free area V_s in (0, 0.7854]"),
+    ("tracers.count=100000", "[tracers] count = 100000: 100000 tracer grains do not fit"),
+    ("tracers.packing_fraction=0.95", "[tracers] packing_fraction = 0.95:"),
+    ("spot.influence=cone", "[spot] influence = 'cone': must be one of 'uniform', 'gaussian'"),
+    ("tracers.initial=hex", "[tracers] initial = 'hex': must be one of 'lattice', 'random'"),
+])
+def test_bad_tracer_settings_exit_2(run_cli, tmp_path, setting, words):
+    proc = run_cli("run", "--set", setting, "-o", str(tmp_path / "x.h5"))
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and words in lines[0], proc.stderr
+    assert "Traceback" not in proc.stderr
