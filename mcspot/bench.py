@@ -4,8 +4,11 @@
   listed in ``WALKS``: the silo's seed rule, and the Couette cell's seed and slip-line rules
   with their stress-field lookup; each beside its plain-NumPy reference
   (``mcspot.reference``) and a loop that only draws the same random numbers
-  (``mcspot.kernels.bench``), as ratios. There is no tracer kernel yet, so tracer updates
-  are reported as not measured.
+  (``mcspot.kernels.bench``), as ratios.
+- Tracer updates per second of the silo walk with tracers (cell lists), beside the
+  plain-NumPy tracer walk (``mcspot.reference.walk_box_tracers``: the same walk one spot at
+  a time, every tracer's distance computed at every step), and the time the tracers add to
+  the plain walk.
 - Realizations per second with 1 and 2 workers of the process pool (and of dask with
   ``dask=True``), interleaved, and the speed-up.
 
@@ -25,8 +28,10 @@ from .ensemble import run_ensemble, warm_up
 from .executors import make_executor
 from .geometry import make_geometry
 from .kernels.bench import draw_like_annulus_walk, draw_like_box_walk
+from .tracers import initial_positions
 from .reference import walk_annulus as numpy_annulus_walk
 from .reference import walk_box_seed_rule as numpy_walk
+from .reference import walk_box_tracers as numpy_tracer_walk
 
 
 def _load() -> float:
@@ -110,6 +115,50 @@ def measure_walk(kind: str, rule: str, spots: int, repeats: int) -> dict:
             "rng_bound_over_numba": rates["rng_bound"] / rates["numba"]}
 
 
+# the tracer bench: the default silo full of tracer grains at the packing fraction; the
+# default 4000 spots drain about a seventh of it
+TRACERS = ["tracers.packing_fraction=0.8", "run.spots=100000", "tracers.sample_interval=1000"]
+
+
+def measure_tracers(spots: int, repeats: int) -> dict:
+    """Tracer updates per second: the numba walk with tracers, the NumPy reference, and the
+    same numba walk without tracers (the walk's own share of the time)."""
+    cfg = config.load(assignments=TRACERS)
+    with_tracers = make_geometry(cfg)
+    plain = make_geometry(cfg.replace(tracers={"packing_fraction": 0.0}))
+    ref_spots = max(1, spots // 100)
+    with_tracers.walk(np.random.default_rng(0), 2)                  # compile
+    plain.walk(np.random.default_rng(0), 2)
+    best = {"numba": np.inf, "numpy": np.inf, "walk_only": np.inf}
+    updates = {}
+    for k in range(repeats):
+        t = time.perf_counter()
+        sums = with_tracers.walk(np.random.default_rng(k), spots)
+        best["numba"] = min(best["numba"], time.perf_counter() - t)
+        updates["numba"] = sums.tracers.updates
+        t = time.perf_counter()
+        plain.walk(np.random.default_rng(k), spots)
+        best["walk_only"] = min(best["walk_only"], time.perf_counter() - t)
+        g, t_setup = with_tracers, with_tracers.tracers
+        tx, tz = initial_positions(np.random.default_rng(k), t_setup.count, t_setup.initial,
+                                   g.x_left, g.x_right, g.height)
+        t = time.perf_counter()
+        updates["numpy"], _, _ = numpy_tracer_walk(
+            np.random.default_rng(k), ref_spots, g.step, g.x_left, g.x_right, g.height,
+            g.orifice_lo, g.orifice_hi, tx, tz, t_setup.influence, g.max_steps)
+        best["numpy"] = min(best["numpy"], time.perf_counter() - t)
+    numba = updates["numba"] / best["numba"]
+    numpy = updates["numpy"] / best["numpy"]
+    tracer_part = best["numba"] - best["walk_only"]
+    return {"tracers": with_tracers.tracers.count, "spots": spots, "numpy_spots": ref_spots,
+            "updates_per_second": {"numba": numba, "numpy": numpy,
+                                   "numba_tracer_part": (updates["numba"] / tracer_part
+                                                         if tracer_part > 0 else None)},
+            "numba_over_numpy": numba / numpy,
+            "tracer_share_of_time": tracer_part / best["numba"],
+            "target_per_core": 50e6}
+
+
 def measure_scaling(spots: int, realizations: int, repeats: int, kinds=("processes",)) -> dict:
     """Realizations per second of the default silo with 1 and 2 workers of each executor
     kind, measured alternately; executors are started (and warmed) before timing."""
@@ -144,8 +193,7 @@ def measure(spots: int = 400_000, repeats: int = 3, realizations: int = 8,
     return {"machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
             "cores": os.cpu_count(), "load_average_1min": [load_before, _load()],
             "repeats": repeats, "walks": walks,
-            "tracers": {"updates_per_second": None,
-                        "note": "not measured: there is no tracer kernel in this version"},
+            "tracers": measure_tracers(max(1, spots // 100), repeats),
             "scaling": scaling}
 
 
@@ -163,7 +211,18 @@ def format_bench(r: dict) -> str:
                   f"  {'plain-NumPy reference':<34}{'none':>15}",
                   f"  {'RNG-only loop (same draws)':<34}{rates['rng_bound'] / 1e6:>15.1f}  "
                   f"kernel takes {w['rng_bound_over_numba']:.2f}x its time"]
-    lines.append(f"tracer updates/s: {r['tracers']['note']}")
+    t = r["tracers"]
+    rates = t["updates_per_second"]
+    part = rates["numba_tracer_part"]
+    lines += [f"tracers: silo, {t['tracers']} tracers, one core, {t['spots']} spots "
+              f"({t['numpy_spots']} for NumPy)",
+              f"  {'implementation':<34}{'M updates/s':>15}  ratio",
+              f"  {'numba walk with cell lists':<34}{rates['numba'] / 1e6:>15.2f}  1",
+              f"  {'plain-NumPy reference':<34}{rates['numpy'] / 1e6:>15.2f}  "
+              f"kernel is {t['numba_over_numpy']:.0f}x faster",
+              f"  tracer updates take {100 * t['tracer_share_of_time']:.0f} % of the walk's time"
+              + (f"; counting that share only, {part / 1e6:.1f} M updates/s" if part else "")
+              + f" (target {t['target_per_core'] / 1e6:.0f} M)"]
     s = r["scaling"]
     lines.append(f"scaling: default silo, {s['realizations']} realizations x {s['spots']} spots")
     for kind in ("processes", "dask"):

@@ -123,3 +123,34 @@ def move_tracers(tx, tz, mx, mz, dx, dz, influence, x_left, x_right, z_top, z_bo
         alive[i[gone]] = False
     tx[i], tz[i] = x, z
     return len(i)
+
+
+def walk_box_tracers(rng, n_spots, step, x_left, x_right, z_top, inject_lo, inject_hi,
+                     tx, tz, influence, max_steps):
+    """The seed-rule box walk (d̂ = ẑ) one spot at a time, moving the tracers ``tx``, ``tz``
+    (in place) at every credited step with ``move_tracers``; tracers below the bottom
+    within [inject_lo, inject_hi] are discharged. Returns (tracer updates, spot steps,
+    alive mask)."""
+    alive = np.ones(len(tx), dtype=bool)
+    updates = steps = 0
+    for _ in range(n_spots):
+        x = inject_lo + (inject_hi - inject_lo) * rng.random()
+        z = 0.0
+        for _ in range(max_steps):
+            sx, sz = step * rng.standard_normal(), step * (1.0 + rng.standard_normal())
+            steps += 1
+            mx, mz, px, pz = x + 0.5 * sx, z + 0.5 * sz, 1.0, 1.0
+            x, z = x + sx, z + sz
+            if not x_left <= x <= x_right:
+                mx, px = (float(v) for v in reflect_into(mx, x_left, x_right))
+                x = float(reflect_into(x, x_left, x_right)[0])
+            if z < 0.0:
+                z = -z
+                if mz < 0.0:
+                    mz, pz = -mz, -1.0
+            if mz < z_top:
+                updates += move_tracers(tx, tz, mx, mz, px * sx, pz * sz, influence, x_left,
+                                        x_right, z_top, 0.0, inject_lo, inject_hi, alive)
+            if z >= z_top:
+                break
+    return updates, steps, alive

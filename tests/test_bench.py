@@ -19,7 +19,10 @@ def test_bench_json_is_complete_and_consistent(run_cli):
         assert all(math.isfinite(v) and v > 0 for v in rates.values())
         assert math.isclose(walk["numba_over_numpy"], rates["numba"] / rates["numpy"])
         assert math.isclose(walk["rng_bound_over_numba"], rates["rng_bound"] / rates["numba"])
-    assert r["tracers"]["updates_per_second"] is None and "no tracer kernel" in r["tracers"]["note"]
+    t = r["tracers"]
+    assert t["tracers"] > 5000 and all(t["updates_per_second"][k] > 0 for k in ("numba", "numpy"))
+    assert math.isclose(t["numba_over_numpy"],
+                        t["updates_per_second"]["numba"] / t["updates_per_second"]["numpy"])
     for kind in ("processes", "dask"):
         s = r["scaling"][kind]
         one, two = s["realizations_per_second"]["1"], s["realizations_per_second"]["2"]
