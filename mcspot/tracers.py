@@ -19,6 +19,7 @@ import numpy as np
 from . import kernels
 
 GAUSSIAN_SIGMA = 0.5        # σ / R_s of the truncated Gaussian
+CELLS_PER_RADIUS = 2        # cell lists: cells of R_s / 2 scan 25 cells, 2.0 R_s² (3×3 of R_s: 9 R_s²)
 
 
 @dataclass(frozen=True)
@@ -87,10 +88,11 @@ def initial_positions(rng: np.random.Generator, n: int, start: str, x_left: floa
     return x_left + (k % nx + 0.5) * width / nx, (k // nx + 0.5) * height / nz
 
 
-def cell_list(x_left: float, x_right: float, height: float, radius: float):
-    """Cells of the neighbour search: (x0, z0, h, ncx, ncz), with h >= R_s."""
-    ncx = max(1, int((x_right - x_left) // radius))
-    ncz = max(1, int(height // radius))
+def cell_list(x_left: float, x_right: float, height: float, radius: float,
+              per_radius: int = CELLS_PER_RADIUS):
+    """Cells of the neighbour search: (x0, z0, h, ncx, ncz), with h >= R_s / per_radius."""
+    ncx = max(1, int((x_right - x_left) * per_radius // radius))
+    ncz = max(1, int(height * per_radius // radius))
     h = max((x_right - x_left) / ncx, height / ncz)
     return x_left, 0.0, h, ncx, ncz
 

@@ -85,11 +85,12 @@ def move_tracers(mx, mz, dx, dz, kind, radius, w0, inv_two_sigma2,
     inv_h = 1.0 / h
     ci = bin_index(mx, x0, inv_h, ncx)
     cj = bin_index(mz, z0, inv_h, ncz)
+    reach = int(np.ceil(radius * inv_h))
     radius2 = radius * radius
     found = 0
     # gather first: a tracer moved into a cell not yet visited must not move twice
-    for a in range(max(ci - 1, 0), min(ci + 2, ncx)):
-        for b in range(max(cj - 1, 0), min(cj + 2, ncz)):
+    for a in range(max(ci - reach, 0), min(ci + reach + 1, ncx)):
+        for b in range(max(cj - reach, 0), min(cj + reach + 1, ncz)):
             i = head[a * ncz + b]
             while i >= 0:
                 rx = tx[i] - mx
