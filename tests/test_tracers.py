@@ -9,8 +9,9 @@ from mcspot.compare import compare, compare_field
 from mcspot.geometry import make_geometry
 from mcspot.io import read_result
 from mcspot.reference import move_tracers as numpy_move_tracers
+from mcspot.reference import walk_box_tracers as numpy_walk_box_tracers
 from mcspot.run import run
-from mcspot.tracers import Influence, cell_list
+from mcspot.tracers import Influence, cell_list, initial_positions
 
 SILO = ["geometry.width=30", "geometry.height=36", "geometry.orifice_width=4", "spot.step=2",
         "grid.spacing=2", "run.workers=1", "run.seed=5"]
@@ -99,6 +100,25 @@ def test_displaced_area_per_step_is_free_volume_times_step(kind):
     # |N h² − π R²| ≤ π((R + h/√2)² − (R − h/√2)²) = 2√2 π R h (uniform; the Gaussian's
     # jump at R_s is e⁻² of its peak, and its smooth part's lattice error ~exp(−2π²σ²/h²))
     assert np.all(np.abs(ratios - 1.0) <= 2 * np.sqrt(2) * h / 2.5 + 1e-12)
+
+
+@pytest.mark.parametrize("kind", ["uniform", "gaussian"])
+def test_silo_walk_with_tracers_matches_numpy_reference(kind):
+    """The whole walk with tracers against the plain-NumPy one spot at a time (same draws,
+    brute-force neighbours): the same updates, discharges and final positions."""
+    cfg = config.load(assignments=SILO + ["tracers.count=1000", "run.spots=300",
+                                          f"spot.influence={kind}"])
+    g = make_geometry(cfg)
+    sums = g.walk(np.random.default_rng(4), 300)
+    t = g.tracers
+    tx, tz = initial_positions(None, t.count, "lattice", g.x_left, g.x_right, g.height)
+    updates, steps, alive = numpy_walk_box_tracers(
+        np.random.default_rng(4), 300, g.step, g.x_left, g.x_right, g.height, g.orifice_lo,
+        g.orifice_hi, tx, tz, t.influence, g.max_steps)
+    assert (updates, steps) == (sums.tracers.updates, sums.steps)
+    assert np.array_equal(alive, sums.tracers.exit_step < 0) and (~alive).sum() > 10
+    final = sums.tracers.samples[-1]
+    assert np.max(np.abs(final[alive] - np.column_stack([tx, tz])[alive])) < 1e-9
 
 
 def _silo_run(extra, seed=5, realizations=1):
