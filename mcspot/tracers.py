@@ -19,7 +19,7 @@ import numpy as np
 from . import kernels
 
 GAUSSIAN_SIGMA = 0.5        # σ / R_s of the truncated Gaussian
-CELLS_PER_RADIUS = 2        # cell lists: cells of R_s / 2 scan 25 cells, 2.0 R_s² (3×3 of R_s: 9 R_s²)
+CELLS_PER_RADIUS = 1        # cells of R_s: finer cells (R_s/2, R_s/3) scan less area but measured slower
 
 
 @dataclass(frozen=True)
