@@ -290,9 +290,10 @@ def _run_one(args, cfg, out, resume=False, executor=None) -> int:
               f"figure of merit 1/(rel_err^2 t) = {float(r['figure_of_merit']):.4g} /s")
     print(f"wrote {out}")
     if cfg.output.figure and not args.no_figure:
-        figure = _figure_path(out)
-        plot(saved, figure)
-        print(f"wrote {figure}")
+        for figure in plot(saved, _figure_path(out)):
+            print(f"wrote {figure}")
+    if saved.tracers is not None:
+        print(tracer_summary(saved, counters))
     print(format_comparison(compare(saved)))
     return 0
 
@@ -330,10 +331,20 @@ def cmd_bench(args) -> int:
 def cmd_plot(args) -> int:
     from .plot import plot
     result = read_result(args.result)
-    out = args.output or _figure_path(args.result)
-    plot(result, out)
-    print(f"wrote {out}")
+    for figure in plot(result, args.output or _figure_path(args.result)):
+        print(f"wrote {figure}")
     return 0
+
+
+def tracer_summary(result, counters: dict) -> str:
+    """Tracers discharged, and b_p with the Péclet number d/b_p of the first realization."""
+    t = result.tracers
+    b, sem = t["b_p"], t["b_p_sem"]
+    return (f"tracers, all realizations: {counters['tracers_discharged']} of "
+            f"{counters['tracers']} discharged, "
+            f"{counters['tracer_updates']} tracer updates; first realization: horizontal "
+            f"diffusion length b_p = {b:.4g} ± {sem:.2g} d, Peclet number d/b_p = "
+            f"{1 / b:.3g}")
 
 
 # what a run records beyond its tallies, and how ``info`` says it
@@ -401,6 +412,9 @@ def cmd_info(args) -> int:
     print(f"  continuum: {', '.join(info['continuum'])}")
     for key, value in info["analysis"].items():
         print(f"  {key}: {value}")
+    result = read_result(args.result)
+    if result.tracers is not None:
+        print("  " + tracer_summary(result, info["run"]))
     return 0
 
 

@@ -1,6 +1,8 @@
 """Figures from result files."""
 from __future__ import annotations
 
+import os
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -120,8 +122,81 @@ def plot_couette(result: ResultFile, path) -> None:
     plt.close(fig)
 
 
+def tracer_figure_paths(path) -> tuple[str, str]:
+    """Where ``plot`` puts the tracer figures beside ``path``: -layers and -trajectories."""
+    stem, ext = os.path.splitext(os.fspath(path))
+    return f"{stem}-layers{ext or '.png'}", f"{stem}-trajectories{ext or '.png'}"
+
+
+def sample_rows(n_samples: int, count: int = 4) -> list[int]:
+    return sorted({int(round(k)) for k in np.linspace(0, n_samples - 1, count)})
+
+
+def plot_layers(result: ResultFile, path, bands: int = 9) -> None:
+    """Tracers coloured by horizontal layer of their starting height, at several sampled
+    times of the first realization's drainage."""
+    t, cfg = result.tracers, result.config
+    samples = t["samples"]
+    width, height = cfg.geometry.width, cfg.geometry.height
+    layer = np.floor(samples[0, :, 1] / height * bands).astype(int) % 2
+    rows = sample_rows(len(samples))
+    fig, axes = plt.subplots(1, len(rows), figsize=(3.2 * len(rows), 4.6), sharey=True)
+    colours = np.array(["tab:blue", "tab:orange"])
+    size = max(0.5, min(8.0, 4000.0 / samples.shape[1]))
+    for ax, k in zip(np.atleast_1d(axes), rows):
+        ok = np.isfinite(samples[k, :, 0])
+        ax.scatter(samples[k, ok, 0], samples[k, ok, 1], s=size, c=colours[layer[ok]],
+                   linewidths=0)
+        ax.set(xlim=(-width / 2, width / 2), ylim=(0, height), aspect="equal",
+               xlabel="x (d)", title=f"{int(t['step'][k])} spots\n{int((~ok).sum())} discharged")
+    np.atleast_1d(axes)[0].set_ylabel("z (d)")
+    fig.suptitle("tracers coloured by starting layer (first realization)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def plot_trajectories(result: ResultFile, path, count: int = 60) -> None:
+    """Trajectories of tracers spread over the silo (left) and the horizontal dispersion
+    against distance fallen with the fit 2 b_p Δz (right)."""
+    t, cfg = result.tracers, result.config
+    samples = t["samples"]
+    width, height = cfg.geometry.width, cfg.geometry.height
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 5.2), gridspec_kw={"width_ratios": [1, 1.2]})
+    pick = np.linspace(0, samples.shape[1] - 1, min(count, samples.shape[1])).astype(int)
+    colours = plt.cm.viridis(np.linspace(0, 1, len(pick)))
+    for colour, i in zip(colours, pick):
+        ax0.plot(samples[:, i, 0], samples[:, i, 1], "-", color=colour, lw=0.8)
+        ax0.plot(samples[0, i, 0], samples[0, i, 1], "o", color=colour, ms=2)
+    ax0.set(xlim=(-width / 2, width / 2), ylim=(0, height), aspect="equal", xlabel="x (d)",
+            ylabel="z (d)", title=f"{len(pick)} tracer trajectories (dots: start)")
+    d = t["dispersion"]
+    ok = d["count"] >= 20
+    ax1.errorbar(d["fall"][ok], d["value"][ok], yerr=d["sem"][ok], fmt="o", ms=3,
+                 label="tracers, ±1 s.e. over groups")
+    if np.isfinite(t["b_p"]):
+        z = np.linspace(0, np.nanmax(d["fall"][ok]), 50)
+        ax1.plot(z, 2 * t["b_p"] * z, "k-",
+                 label=f"2 b_p Δz, b_p = {t['b_p']:.3g} d, Pe = d/b_p = {1 / t['b_p']:.3g}")
+    ax1.set(xlabel="distance fallen Δz (d)", ylabel="horizontal dispersion ⟨δx²⟩ (d²)",
+            title="dispersion within groups that started together")
+    ax1.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
 PLOTTERS = {"silo": plot_silo, "couette": plot_couette}
 
 
-def plot(result: ResultFile, path) -> None:
+def plot(result: ResultFile, path) -> list[str]:
+    """The geometry's figure at ``path``; with tracers also the layer and trajectory figures
+    (``tracer_figure_paths``). Returns the paths written."""
     PLOTTERS[result.config.geometry.kind](result, path)
+    written = [os.fspath(path)]
+    if result.tracers is not None:
+        layers, trajectories = tracer_figure_paths(path)
+        plot_layers(result, layers)
+        plot_trajectories(result, trajectories)
+        written += [layers, trajectories]
+    return written

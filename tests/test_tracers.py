@@ -240,3 +240,17 @@ def test_bad_tracer_settings_exit_2(run_cli, tmp_path, setting, words):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and words in lines[0], proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_cli_run_with_tracers_prints_diffusion_and_draws(run_cli, tmp_path):
+    proc = run_cli("run", *[a for s in SILO for a in ("--set", s)], "--set", "run.spots=1500",
+                   "--set", "tracers.packing_fraction=0.7", "--set", "tracers.sample_interval=30",
+                   "--realizations", "2", "-q", "-o", "t.h5", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    line = next(s for s in proc.stdout.splitlines() if s.startswith("tracers, all realizations"))
+    b_p = float(line.split("b_p = ")[1].split()[0])
+    assert 0 < b_p < 1 and "Peclet number d/b_p" in line
+    for name in ("t.png", "t-layers.png", "t-trajectories.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
+    info = run_cli("info", "t.h5", cwd=tmp_path)
+    assert info.returncode == 0 and "Peclet number" in info.stdout
