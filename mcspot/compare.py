@@ -120,12 +120,13 @@ def compare(result: ResultFile, significance: float | None = None) -> Comparison
 
 
 def format_comparison(c: Comparison) -> str:
-    lines = [f"{'field':<14} {'chi2':>9} {'dof':>5} {'p_value':>9} {'max|z|':>7} "
+    width = max([14] + [len(f.name) for f in c.fields])
+    lines = [f"{'field':<{width}} {'chi2':>9} {'dof':>5} {'p_value':>9} {'max|z|':>7} "
              f"{'p(max|z|)':>9} {c.nuisance_name:>22}  verdict"]
     for f in c.fields:
         offset = "" if np.isnan(f.nuisance) else \
             f"{f.nuisance:+.4f} ± {f.nuisance_sem:.4f}"
-        lines.append(f"{f.name:<14} {f.chi2:>9.1f} {f.dof:>5d} {f.p_value:>9.3g} "
+        lines.append(f"{f.name:<{width}} {f.chi2:>9.1f} {f.dof:>5d} {f.p_value:>9.3g} "
                      f"{f.max_abs_z:>7.2f} {f.max_abs_z_p_value:>9.3g} {offset:>22}  "
                      f"{'agrees' if f.agree else 'DISAGREES'}")
     lines.append(f"compared: {c.region}")
