@@ -1,6 +1,11 @@
 """numba compilation flags, in one place.
 
 ``fastmath`` stays off: kernels are under regression tests that compare bit for bit.
+``cache`` is on, and numba re-compiles a cached kernel only when its own file changes: after
+editing a kernel that kernels in other files call (``tracers.move_tracers`` from
+``walk2d.walk_box``, the step functions of ``steps.py``), delete
+``mcspot/kernels/__pycache__/*.nb*``, or the callers keep the old code (the NumPy-reference
+tests then fail).
 """
 from numba import njit
 
