@@ -154,14 +154,15 @@ def test_tracers_conserved_and_inside_walls(initial):
     assert np.all(np.abs(last[:, 0]) < 2 + 2.5 + 6) and np.all(last[:, 1] < 10)
 
 
-def test_tracer_velocity_agrees_with_smoothed_bare_field(tmp_path):
+@pytest.mark.parametrize("kind", ["uniform", "gaussian"])
+def test_tracer_velocity_agrees_with_smoothed_bare_field(tmp_path, kind):
     """The tracer velocity field is the bare (midpoint) velocity field convolved with the
     normalised influence function, computed on the continuum side with scipy. Random
     starts make every bin's tracers a uniform sample of it."""
     cfg = config.load(assignments=SILO + ["tracers.count=1100", "tracers.initial=random",
                                           "spot.free_volume=0.002",
                                           "run.spots=4000", "run.realizations=24",
-                                          "spot.influence=gaussian", "compare.min_visits=500"])
+                                          f"spot.influence={kind}", "compare.min_visits=500"])
     run(cfg, tmp_path / "t.h5", workers=2)
     result = read_result(tmp_path / "t.h5")
     c = {f.name: f for f in compare(result).fields}
