@@ -378,7 +378,13 @@ def _info(result) -> dict:
             "merged_from": [str(p) for p in result.run.get("merged_from", [])],
             "config": result.config.to_dict(), "fields": fields,
             "continuum": sorted(result.continuum),
-            "analysis": make_geometry(result.config).analysis(result.fields, result.continuum)}
+            "analysis": make_geometry(result.config).analysis(result.fields, result.continuum),
+            "tracers": None if result.tracers is None else {
+                "tracers": int(result.tracers["samples"].shape[1]),
+                "samples": int(result.tracers["samples"].shape[0]),
+                "discharged_first_realization": int((result.tracers["exit_step"] >= 0).sum()),
+                "b_p": result.tracers["b_p"], "b_p_sem": result.tracers["b_p_sem"],
+                "peclet_number": 1.0 / result.tracers["b_p"]}}
 
 
 def cmd_info(args) -> int:
@@ -412,9 +418,8 @@ def cmd_info(args) -> int:
     print(f"  continuum: {', '.join(info['continuum'])}")
     for key, value in info["analysis"].items():
         print(f"  {key}: {value}")
-    result = read_result(args.result)
-    if result.tracers is not None:
-        print("  " + tracer_summary(result, info["run"]))
+    if info["tracers"] is not None:
+        print("  " + tracer_summary(read_result(args.result), info["run"]))
     return 0
 
 

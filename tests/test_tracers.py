@@ -1,5 +1,7 @@
 """Grain tracers: influence normalisation, neighbour search, boundaries, the tracer velocity
 field against the smoothed bare field, determinism, output layout and bad input."""
+import json
+
 import h5py
 import numpy as np
 import pytest
@@ -8,6 +10,7 @@ from mcspot import config, kernels
 from mcspot.compare import compare, compare_field
 from mcspot.geometry import make_geometry
 from mcspot.io import read_result
+from mcspot.merge import merge_files
 from mcspot.reference import move_tracers as numpy_move_tracers
 from mcspot.reference import walk_box_tracers as numpy_walk_box_tracers
 from mcspot.run import run
@@ -255,3 +258,17 @@ def test_cli_run_with_tracers_prints_diffusion_and_draws(run_cli, tmp_path):
         assert (tmp_path / name).stat().st_size > 10_000
     info = run_cli("info", "t.h5", cwd=tmp_path)
     assert info.returncode == 0 and "Peclet number" in info.stdout
+    info = json.loads(run_cli("info", "t.h5", "--json", cwd=tmp_path).stdout)["tracers"]
+    assert info["b_p"] == b_p or abs(info["b_p"] / b_p - 1) < 1e-3
+    assert info["tracers"] == round(0.7 * 30 * 36 / (np.pi / 4)) and info["samples"] == 51
+
+
+def test_merge_keeps_the_first_files_trajectories(tmp_path):
+    cfg = config.load(assignments=SILO + ["tracers.count=300", "run.spots=600",
+                                          "run.realizations=2", "tracers.sample_interval=60"])
+    run(cfg, tmp_path / "a.h5")
+    run(cfg.replace(run={"seed": 6}), tmp_path / "b.h5")
+    merge_files([tmp_path / "a.h5", tmp_path / "b.h5"], tmp_path / "ab.h5")
+    a, ab = read_result(tmp_path / "a.h5"), read_result(tmp_path / "ab.h5")
+    assert int(ab.attrs["realizations"]) == 4 and ab.run["tracers"] == 4 * 300
+    assert np.array_equal(a.tracers["samples"], ab.tracers["samples"], equal_nan=True)
