@@ -210,10 +210,12 @@ def _write_h5md(f, t: dict) -> None:
     o = f.create_group("observables/tracer_dispersion")
     for key in ("fall", "value", "sem", "count"):
         _dataset(o, key, t["dispersion"][key])
-    o.attrs["description"] = ("variance of the horizontal displacement within groups of tracers "
-                              "that started in the same bin, against the distance fallen (d)")
+    o.attrs["description"] = ("horizontal dispersion <dx^2> of one tracer against the distance "
+                              "fallen (d), from mirror pairs of tracers (docs/physics.md §7); "
+                              "b_p fitted as <dx^2> = 2 b_p dz over 0 < dz <= fit_fall")
     o.attrs["b_p"] = t["b_p"]
     o.attrs["b_p_sem"] = t["b_p_sem"]
+    o.attrs["fit_fall"] = t["fit_fall"]
 
 
 def _read_h5md(f) -> dict | None:
@@ -225,7 +227,8 @@ def _read_h5md(f) -> dict | None:
             "time": p["position/time"][()], "exit_step": p["discharge_step"][()],
             "edges": p["box/edges"][()], "origin": p["box/origin"][()],
             "dispersion": {key: o[key][()] for key in ("fall", "value", "sem", "count")},
-            "b_p": float(o.attrs["b_p"]), "b_p_sem": float(o.attrs["b_p_sem"])}
+            "b_p": float(o.attrs["b_p"]), "b_p_sem": float(o.attrs["b_p_sem"]),
+            "fit_fall": float(o.attrs["fit_fall"])}
 
 
 def remove_quietly(path):

@@ -173,13 +173,14 @@ def plot_trajectories(result: ResultFile, path, count: int = 60) -> None:
     d = t["dispersion"]
     ok = d["count"] >= 20
     ax1.errorbar(d["fall"][ok], d["value"][ok], yerr=d["sem"][ok], fmt="o", ms=3,
-                 label="tracers, ±1 s.e. over groups")
+                 label="tracers (mirror pairs), ±1 s.e.")
     if np.isfinite(t["b_p"]):
-        z = np.linspace(0, np.nanmax(d["fall"][ok]), 50)
+        z = np.linspace(0, t["fit_fall"], 50)
         ax1.plot(z, 2 * t["b_p"] * z, "k-",
-                 label=f"2 b_p Δz, b_p = {t['b_p']:.3g} d, Pe = d/b_p = {1 / t['b_p']:.3g}")
+                 label=f"2 b_p Δz fitted for Δz ≤ {t['fit_fall']:.3g} d: b_p = {t['b_p']:.3g} d, "
+                       f"Pe = d/b_p = {1 / t['b_p']:.3g}")
     ax1.set(xlabel="distance fallen Δz (d)", ylabel="horizontal dispersion ⟨δx²⟩ (d²)",
-            title="dispersion within groups that started together")
+            title="one tracer's horizontal dispersion (first realization)")
     ax1.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=130)

@@ -279,15 +279,18 @@ class Silo:
         discharge steps, and the horizontal dispersion against distance fallen with b_p."""
         t = self.tracers
         step = np.arange(run.samples.shape[0], dtype=np.int64) * t.sample_interval
-        group = np.nan_to_num(run.samples[0], nan=0.0)
-        g = self.grid
-        ix = np.clip(((group[:, 0] - g.x_lo) / g.hx).astype(np.int64), 0, g.shape[0] - 1)
-        iz = np.clip(((group[:, 1] - g.z_lo) / g.hz).astype(np.int64), 0, g.shape[1] - 1)
-        fall, value, sem, count = tr.msd_against_fall(run.samples, ix * g.shape[1] + iz,
+        centre = 0.5 * (self.orifice_lo + self.orifice_hi)
+        if abs(centre) > 1e-12:         # the mirror pairs need a symmetric silo
+            pair = np.full(run.samples.shape[1], -1, dtype=np.int64)
+        else:
+            pair = tr.mirror_pairs(run.samples[0, :, 0], run.samples[0, :, 1], 0.0,
+                                   2.0 * t.influence.radius)
+        fall, value, sem, count = tr.msd_against_fall(run.samples, pair,
                                                       np.arange(0.0, self.height + 1.0, 1.0))
-        b_p, b_p_sem = tr.diffusion_length(fall, value, sem, count)
+        fit_fall = tr.FIT_FALL * self.height
+        b_p, b_p_sem = tr.diffusion_length(fall, value, sem, count, fit_fall)
         return {"samples": run.samples, "exit_step": run.exit_step, "step": step,
                 "time": step / self.discharge, "edges": [self.width, self.height],
                 "origin": [self.x_left, 0.0],
                 "dispersion": {"fall": fall, "value": value, "sem": sem, "count": count},
-                "b_p": b_p, "b_p_sem": b_p_sem}
+                "b_p": b_p, "b_p_sem": b_p_sem, "fit_fall": fit_fall}

@@ -19,6 +19,7 @@ import numpy as np
 from . import kernels
 
 GAUSSIAN_SIGMA = 0.5        # σ / R_s of the truncated Gaussian
+FIT_FALL = 0.2             # b_p is fitted over falls up to this fraction of the silo height
 CELLS_PER_RADIUS = 1        # cells of R_s: finer cells (R_s/2, R_s/3) scan less area but measured slower
 
 
@@ -97,48 +98,51 @@ def cell_list(x_left: float, x_right: float, height: float, radius: float,
     return x_left, 0.0, h, ncx, ncz
 
 
-def msd_against_fall(samples: np.ndarray, group: np.ndarray, fall_edges: np.ndarray):
-    """Horizontal dispersion against distance fallen.
+def mirror_pairs(x0: np.ndarray, z0: np.ndarray, x_centre: float, min_distance: float):
+    """For each tracer, the tracer starting at its mirror image in x = x_centre (−1 if none,
+    or if the two start closer than ``min_distance``): matched to 1e-9 d."""
+    key = np.round(np.column_stack([x0 - x_centre, z0]) * 1e9).astype(np.int64)
+    index = {(a, b): i for i, (a, b) in enumerate(key)}
+    pair = np.array([index.get((-a, b), -1) for a, b in key], dtype=np.int64)
+    pair[2.0 * np.abs(x0 - x_centre) < min_distance] = -1
+    return pair
 
-    Tracers are grouped by ``group`` (their starting bin); at every sample, the variance of
-    the horizontal displacement x − x₀ within each group (tracers still inside, at least 4)
-    removes the group's mean flow. These variances are averaged per bin of the group's mean
-    fall z₀ − z. Returns (mean fall, dispersion, its sem over the groups, groups) per bin."""
+
+def msd_against_fall(samples: np.ndarray, pair: np.ndarray, fall_edges: np.ndarray):
+    """Horizontal dispersion against distance fallen, from mirror pairs.
+
+    The silo is mirror-symmetric about its axis, so for a tracer i and its mirror twin j
+    the mean flow cancels in s = (x_i − x_i0) + (x_j − x_j0), exactly in expectation; two
+    tracers further apart than a spot diameter share no spot step, so ⟨s²⟩ / 2 is one
+    tracer's dispersion ⟨δx²⟩. Binned by the pair's mean fall; returns (mean fall,
+    dispersion, its sem over pair-samples, count) per bin."""
+    i = np.flatnonzero((pair >= 0) & (np.arange(len(pair)) < pair))
+    j = pair[i]
     x0, z0 = samples[0, :, 0], samples[0, :, 1]
-    ng = int(group.max()) + 1
+    s = (samples[:, i, 0] - x0[i]) + (samples[:, j, 0] - x0[j])
+    fall = 0.5 * ((z0[i] - samples[:, i, 1]) + (z0[j] - samples[:, j, 1]))
+    ok = np.isfinite(s) & np.isfinite(fall)
+    fall, value = fall[ok], 0.5 * s[ok] ** 2
     nb = len(fall_edges) - 1
-    rows = []
-    for k in range(samples.shape[0]):
-        dx = samples[k, :, 0] - x0
-        fall = z0 - samples[k, :, 1]
-        ok = np.isfinite(dx)
-        g = group[ok]
-        n = np.bincount(g, minlength=ng).astype(float)
-        s1 = np.bincount(g, dx[ok], ng)
-        s2 = np.bincount(g, dx[ok] ** 2, ng)
-        f1 = np.bincount(g, fall[ok], ng)
-        use = n >= 4
-        mean = s1[use] / n[use]
-        rows.append(np.column_stack([f1[use] / n[use],
-                                     (s2[use] - n[use] * mean ** 2) / (n[use] - 1)]))
-    fall, var = np.concatenate(rows).T if rows else (np.empty(0), np.empty(0))
     idx = np.digitize(fall, fall_edges) - 1
     keep = (idx >= 0) & (idx < nb)
-    idx, fall, var = idx[keep], fall[keep], var[keep]
+    idx, fall, value = idx[keep], fall[keep], value[keep]
     count = np.bincount(idx, minlength=nb)
     with np.errstate(invalid="ignore", divide="ignore"):
         mean_fall = np.bincount(idx, fall, nb) / count
-        msd = np.bincount(idx, var, nb) / count
-        spread = np.bincount(idx, var ** 2, nb) / count - msd ** 2
+        msd = np.bincount(idx, value, nb) / count
+        spread = np.bincount(idx, value ** 2, nb) / count - msd ** 2
         sem = np.sqrt(np.maximum(spread, 0.0) / np.maximum(count - 1, 1))
     return mean_fall, msd, sem, count
 
 
-def diffusion_length(mean_fall, msd, sem, count, min_count: int = 20) -> tuple[float, float]:
-    """b_p from ⟨Δx²⟩ = 2 b_p Δz: the weighted least-squares slope through the origin, /2.
-    Returns (b_p, its standard error from the per-bin errors, which treats the bins as
-    independent)."""
-    use = (count >= min_count) & np.isfinite(msd) & (sem > 0) & (mean_fall > 0)
+def diffusion_length(mean_fall, msd, sem, count, max_fall: float,
+                     min_count: int = 20) -> tuple[float, float]:
+    """b_p from ⟨δx²⟩ = 2 b_p Δz over 0 < Δz ≤ ``max_fall``: the weighted least-squares
+    slope through the origin, /2. Returns (b_p, its standard error from the per-bin errors,
+    which treats the bins as independent: a lower bound)."""
+    use = (count >= min_count) & np.isfinite(msd) & (sem > 0) & (mean_fall > 0) & \
+        (mean_fall <= max_fall)
     if use.sum() < 2:
         return float("nan"), float("nan")
     z, y, s = mean_fall[use], msd[use], sem[use]

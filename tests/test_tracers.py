@@ -272,3 +272,16 @@ def test_merge_keeps_the_first_files_trajectories(tmp_path):
     a, ab = read_result(tmp_path / "a.h5"), read_result(tmp_path / "ab.h5")
     assert int(ab.attrs["realizations"]) == 4 and ab.run["tracers"] == 4 * 300
     assert np.array_equal(a.tracers["samples"], ab.tracers["samples"], equal_nan=True)
+
+
+def test_diffusion_length_near_the_one_hit_estimate():
+    """b_p against its estimate: a tracer hit by a step moves by −w ΔR, so per hit
+    Var δx = w² L² and the mean fall is w L, and b_p = Var / (2 fall) = w L / 2 (uniform w).
+    Walls (which bound δx) and the converging flow are left out of the estimate: measured
+    about 11 % below it in the default silo; the band is 25 %."""
+    cfg = config.load(assignments=["tracers.packing_fraction=0.8", "run.spots=3000",
+                                   "tracers.sample_interval=30"])
+    g = make_geometry(cfg)
+    summary = g.tracer_summary(g.walk(np.random.default_rng(8), 3000).tracers)
+    estimate = g.tracers.influence.peak * g.step / 2
+    assert 0.75 * estimate < summary["b_p"] < 1.0 * estimate, (summary["b_p"], estimate)
