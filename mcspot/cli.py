@@ -340,11 +340,13 @@ def tracer_summary(result, counters: dict) -> str:
     """Tracers discharged, and b_p with the Péclet number d/b_p of the first realization."""
     t = result.tracers
     b, sem = t["b_p"], t["b_p_sem"]
+    diffusion = (f"horizontal diffusion length b_p = {b:.4g} ± {sem:.2g} d, Peclet number "
+                 f"d/b_p = {1 / b:.3g}" if np.isfinite(b) else
+                 "b_p not measured (it needs lattice starts in a silo with a centred "
+                 "orifice, and tracers that fall)")
     return (f"tracers, all realizations: {counters['tracers_discharged']} of "
             f"{counters['tracers']} discharged, "
-            f"{counters['tracer_updates']} tracer updates; first realization: horizontal "
-            f"diffusion length b_p = {b:.4g} ± {sem:.2g} d, Peclet number d/b_p = "
-            f"{1 / b:.3g}")
+            f"{counters['tracer_updates']} tracer updates; first realization: {diffusion}")
 
 
 # what a run records beyond its tallies, and how ``info`` says it

@@ -237,9 +237,13 @@ def test_no_tracers_by_default_and_same_walk():
     ("tracers.packing_fraction=0.95", "[tracers] packing_fraction = 0.95:"),
     ("spot.influence=cone", "[spot] influence = 'cone': must be one of 'uniform', 'gaussian'"),
     ("tracers.initial=hex", "[tracers] initial = 'hex': must be one of 'lattice', 'random'"),
+    ("tracers.count=5000 tracers.sample_interval=1", "[tracers] sample_interval = 1: 1000002 "
+     "samples of 5000 tracers take 74.5 GiB, more than 2 GiB; sample less often"),
+    ("tracers.count=5 tracers.packing_fraction=0.5", "give one of them, the other 0"),
 ])
 def test_bad_tracer_settings_exit_2(run_cli, tmp_path, setting, words):
-    proc = run_cli("run", "--set", setting, "-o", str(tmp_path / "x.h5"))
+    sets = [a for s in setting.split() for a in ("--set", s)]
+    proc = run_cli("run", *sets, "-o", str(tmp_path / "x.h5"))
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and words in lines[0], proc.stderr
@@ -261,6 +265,14 @@ def test_cli_run_with_tracers_prints_diffusion_and_draws(run_cli, tmp_path):
     info = json.loads(run_cli("info", "t.h5", "--json", cwd=tmp_path).stdout)["tracers"]
     assert info["b_p"] == b_p or abs(info["b_p"] / b_p - 1) < 1e-3
     assert info["tracers"] == round(0.7 * 30 * 36 / (np.pi / 4)) and info["samples"] == 51
+
+
+def test_random_starts_say_b_p_is_not_measured(run_cli, tmp_path):
+    proc = run_cli("run", *[a for s in SILO for a in ("--set", s)], "--set", "run.spots=300",
+                   "--set", "tracers.count=400", "--set", "tracers.initial=random",
+                   "--realizations", "2", "-q", "--no-figure", "-o", "t.h5", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "b_p not measured (it needs lattice starts" in proc.stdout
 
 
 def test_merge_keeps_the_first_files_trajectories(tmp_path):
