@@ -8,7 +8,10 @@ saved statistics (resume) to the same bits as a run that was never stopped.
 """
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -77,6 +80,22 @@ def run_realization(cfg: Config, index: int) -> Realization:
                        time.perf_counter() - start, cfg.run.seed, tracers)
 
 
+@contextlib.contextmanager
+def signals_held():
+    """Hold SIGINT and SIGTERM until the block ends (main thread, POSIX): an interrupt
+    raised halfway through would leave the statistics of a realization added and its
+    visits not, and a checkpoint that resumes to other bits."""
+    if threading.current_thread() is not threading.main_thread() or \
+            not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
 @dataclass
 class EnsembleResult:
     """Statistics over realizations 0 .. realizations-1, reduced in that order."""
@@ -100,16 +119,17 @@ class EnsembleResult:
         return self.counters.get("spot_steps", 0)
 
     def add(self, r: Realization) -> None:
-        for name, value in r.fields.items():
-            self.stats[name].add(value)
-        self.visits = self.visits + r.visits
-        for key, value in r.counters.items():
-            self.counters[key] = self.counters.get(key, 0) + int(value)
-        self.compute_seconds += r.seconds
-        self.per_realization_steps.append(int(r.counters["spot_steps"]))
-        self.keys.append((r.seed, r.index))
-        if r.tracers is not None:
-            self.tracers = r.tracers
+        with signals_held():
+            for name, value in r.fields.items():
+                self.stats[name].add(value)
+            self.visits = self.visits + r.visits
+            for key, value in r.counters.items():
+                self.counters[key] = self.counters.get(key, 0) + int(value)
+            self.compute_seconds += r.seconds
+            self.per_realization_steps.append(int(r.counters["spot_steps"]))
+            self.keys.append((r.seed, r.index))
+            if r.tracers is not None:
+                self.tracers = r.tracers
 
     @classmethod
     def empty(cls, geometry) -> "EnsembleResult":
