@@ -290,9 +290,10 @@ def _run_one(args, cfg, out, resume=False, executor=None) -> int:
               f"figure of merit 1/(rel_err^2 t) = {float(r['figure_of_merit']):.4g} /s")
     print(f"wrote {out}")
     if cfg.output.figure and not args.no_figure:
-        figure = _figure_path(out)
-        plot(saved, figure)
-        print(f"wrote {figure}")
+        for figure in plot(saved, _figure_path(out)):
+            print(f"wrote {figure}")
+    if saved.tracers is not None:
+        print(tracer_summary(saved, counters))
     print(format_comparison(compare(saved)))
     return 0
 
@@ -330,10 +331,22 @@ def cmd_bench(args) -> int:
 def cmd_plot(args) -> int:
     from .plot import plot
     result = read_result(args.result)
-    out = args.output or _figure_path(args.result)
-    plot(result, out)
-    print(f"wrote {out}")
+    for figure in plot(result, args.output or _figure_path(args.result)):
+        print(f"wrote {figure}")
     return 0
+
+
+def tracer_summary(result, counters: dict) -> str:
+    """Tracers discharged, and b_p with the Péclet number d/b_p of the first realization."""
+    t = result.tracers
+    b, sem = t["b_p"], t["b_p_sem"]
+    diffusion = (f"horizontal diffusion length b_p = {b:.4g} ± {sem:.2g} d, Peclet number "
+                 f"d/b_p = {1 / b:.3g}" if np.isfinite(b) else
+                 "b_p not measured (it needs lattice starts in a silo with a centred "
+                 "orifice, and tracers that fall)")
+    return (f"tracers, all realizations: {counters['tracers_discharged']} of "
+            f"{counters['tracers']} discharged, "
+            f"{counters['tracer_updates']} tracer updates; first realization: {diffusion}")
 
 
 # what a run records beyond its tallies, and how ``info`` says it
@@ -367,7 +380,13 @@ def _info(result) -> dict:
             "merged_from": [str(p) for p in result.run.get("merged_from", [])],
             "config": result.config.to_dict(), "fields": fields,
             "continuum": sorted(result.continuum),
-            "analysis": make_geometry(result.config).analysis(result.fields, result.continuum)}
+            "analysis": make_geometry(result.config).analysis(result.fields, result.continuum),
+            "tracers": None if result.tracers is None else {
+                "tracers": int(result.tracers["samples"].shape[1]),
+                "samples": int(result.tracers["samples"].shape[0]),
+                "discharged_first_realization": int((result.tracers["exit_step"] >= 0).sum()),
+                "b_p": result.tracers["b_p"], "b_p_sem": result.tracers["b_p_sem"],
+                "peclet_number": 1.0 / result.tracers["b_p"]}}
 
 
 def cmd_info(args) -> int:
@@ -401,6 +420,8 @@ def cmd_info(args) -> int:
     print(f"  continuum: {', '.join(info['continuum'])}")
     for key, value in info["analysis"].items():
         print(f"  {key}: {value}")
+    if info["tracers"] is not None:
+        print("  " + tracer_summary(read_result(args.result), info["run"]))
     return 0
 
 

@@ -1,4 +1,5 @@
-"""Plain-NumPy reference of the seed-rule box walk: all live spots advance together.
+"""Plain-NumPy references: the seed-rule box walk (all live spots advance together), the
+annulus walk, and the tracer update.
 
 Same physics and estimators as ``kernels.walk_box_seed_rule`` (midpoint crediting, folded
 reflections, absorbing top) but written with whole-array NumPy operations. It serves as the
@@ -127,3 +128,56 @@ def walk_closed_box(rng, x, z, burn_in, steps, substeps, step, x_left, x_right, 
         x, _ = reflect_into(x + s[0], x_left, x_right)
         z, _ = reflect_into(z + s[2], z_bottom, z_top)
     return np.moveaxis(sums.reshape(4, nx, nz), 0, -1), x.size * steps
+
+
+def move_tracers(tx, tz, mx, mz, dx, dz, influence, x_left, x_right, z_top, z_bottom=0.0,
+                 exit_lo=-np.inf, exit_hi=-np.inf, alive=None):
+    """Brute-force ``kernels.move_tracers``: every tracer's distance to the credit point,
+    in place. ``influence``: a ``mcspot.tracers.Influence``; ``alive`` (bool, updated):
+    tracers not yet discharged through [exit_lo, exit_hi] at the bottom. Returns the
+    number moved."""
+    near = (tx - mx) ** 2 + (tz - mz) ** 2 < influence.radius ** 2
+    if alive is not None:
+        near &= alive
+    i = np.flatnonzero(near)
+    w = influence((tx[i] - mx) ** 2 + (tz[i] - mz) ** 2)
+    x, z = tx[i] - w * dx, tz[i] - w * dz
+    outside = (x < x_left) | (x > x_right)
+    x = np.where(outside, reflect_into(x, x_left, x_right)[0], x)
+    gone = (z < z_bottom) & (x >= exit_lo) & (x <= exit_hi)
+    z = np.where((z < z_bottom) & ~gone, 2.0 * z_bottom - z, np.where(z > z_top, 2.0 * z_top - z, z))
+    if alive is not None:
+        alive[i[gone]] = False
+    tx[i], tz[i] = x, z
+    return len(i)
+
+
+def walk_box_tracers(rng, n_spots, step, x_left, x_right, z_top, inject_lo, inject_hi,
+                     tx, tz, influence, max_steps):
+    """The seed-rule box walk (d̂ = ẑ) one spot at a time, moving the tracers ``tx``, ``tz``
+    (in place) at every credited step with ``move_tracers``; tracers below the bottom
+    within [inject_lo, inject_hi] are discharged. Returns (tracer updates, spot steps,
+    alive mask)."""
+    alive = np.ones(len(tx), dtype=bool)
+    updates = steps = 0
+    for _ in range(n_spots):
+        x = inject_lo + (inject_hi - inject_lo) * rng.random()
+        z = 0.0
+        for _ in range(max_steps):
+            sx, sz = step * rng.standard_normal(), step * (1.0 + rng.standard_normal())
+            steps += 1
+            mx, mz, px, pz = x + 0.5 * sx, z + 0.5 * sz, 1.0, 1.0
+            x, z = x + sx, z + sz
+            if not x_left <= x <= x_right:
+                mx, px = (float(v) for v in reflect_into(mx, x_left, x_right))
+                x = float(reflect_into(x, x_left, x_right)[0])
+            if z < 0.0:
+                z = -z
+                if mz < 0.0:
+                    mz, pz = -mz, -1.0
+            if mz < z_top:
+                updates += move_tracers(tx, tz, mx, mz, px * sx, pz * sz, influence, x_left,
+                                        x_right, z_top, 0.0, inject_lo, inject_hi, alive)
+            if z >= z_top:
+                break
+    return updates, steps, alive

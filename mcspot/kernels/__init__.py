@@ -3,11 +3,13 @@
 No configuration objects, no I/O, no printing. Installed as ``mcspot.kernels``.
 """
 from . import bench
-from .steps import (drift_direction, linear_cell_drift, mcp_drift_direction, seed_rule_moment_field,
-                    seed_rule_moments, seed_rule_step, slipline_choice,
+from .fold import bin_index, reflect_into
+from .steps import (drift_direction, linear_cell_drift, mcp_drift_direction,
+                    seed_rule_moment_field, seed_rule_moments, seed_rule_step, slipline_choice,
                     slipline_moments_from_choice, slipline_rule_moments, slipline_rule_step,
                     slipline_step_from_choice, slipline_substep)
-from .walk2d import bin_index, reflect_into, walk_box_seed_rule
+from .tracers import GAUSSIAN, UNIFORM, build_cells, influence, move_tracers
+from .walk2d import box_step, credit_step, walk_box, walk_box_seed_rule
 from .walk_box3d import linear_cell_table, walk_closed_box
 from .walk_annulus import (SEED_RULE, SLIPLINE_RULE, annulus_moment_field,
                            annulus_step_table, reflect_radially, table_row, walk_annulus)
@@ -16,6 +18,8 @@ __all__ = ["drift_direction", "mcp_drift_direction", "seed_rule_moment_field",
            "seed_rule_moments", "seed_rule_step", "slipline_choice",
            "slipline_moments_from_choice", "slipline_rule_moments", "slipline_rule_step",
            "slipline_step_from_choice", "slipline_substep",
-           "bin_index", "reflect_into", "walk_box_seed_rule",
+           "bin_index", "reflect_into", "walk_box_seed_rule", "walk_box", "box_step", "credit_step",
+           "GAUSSIAN", "UNIFORM", "build_cells", "influence", "move_tracers",
            "SEED_RULE", "SLIPLINE_RULE", "annulus_moment_field", "annulus_step_table",
-           "reflect_radially", "table_row", "walk_annulus"]
+           "reflect_radially", "table_row", "walk_annulus",
+           "linear_cell_drift", "linear_cell_table", "walk_closed_box"]

@@ -10,7 +10,7 @@ import numpy as np
 
 from .jit import kernel
 from .steps import linear_cell_drift, seed_rule_step
-from .walk2d import bin_index, reflect_into
+from .fold import bin_index, reflect_into
 
 
 @kernel
