@@ -312,7 +312,7 @@ class CompareConfig:
     min_visits: int
     exclude_bottom: float | None = None     # silo
     exclude_top: float | None = None        # silo
-    exclude_walls: float | None = None      # couette
+    exclude_walls: float | None = None      # couette, linear_split_bottom
 
 
 @dataclass(frozen=True)
