@@ -16,7 +16,7 @@ import sys
 import numpy as np
 
 from . import __version__
-from .config import ConfigError, load
+from .config import ConfigError
 from .io import ResultFileError, read_result
 
 EXIT_DISAGREE = 1

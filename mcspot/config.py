@@ -430,7 +430,7 @@ def merge(base: dict, override: dict) -> dict:
 
 
 def _check_silo(c: Config) -> None:
-    g, L = c.geometry, c.spot.step
+    g = c.geometry
     half = g.width / 2.0
     if g.orifice_width > g.width:
         raise ConfigError(f"[geometry] orifice_width = {_fmt(g.orifice_width)}: must not exceed "
@@ -439,14 +439,7 @@ def _check_silo(c: Config) -> None:
     if lo < -half - 1e-12 or hi > half + 1e-12:
         raise ConfigError(f"[geometry] orifice_center = {_fmt(g.orifice_center)}: the orifice "
                           f"[{lo:g}, {hi:g}] must lie between the walls at x = ±{half:g}")
-    if L >= min(g.width, g.height) / 2:
-        raise ConfigError(f"[spot] step = {_fmt(L)}: must be below half the smaller of "
-                          f"width and height ({min(g.width, g.height) / 2:g}), or spots "
-                          f"cross the cell in one step")
-    for name, extent in (("width", g.width), ("height", g.height)):
-        if c.grid.spacing > extent:
-            raise ConfigError(f"[grid] spacing = {_fmt(c.grid.spacing)}: must not exceed "
-                              f"[geometry] {name} = {_fmt(extent)}")
+    _check_box(c)
     if c.walk.rule != "seed":
         raise ConfigError(f"[walk] rule = {_fmt(c.walk.rule)}: the silo has no stress field "
                           f"for the slip-line rule yet; allowed for kind 'silo': 'seed'")
@@ -492,15 +485,21 @@ def _check_couette(c: Config) -> None:
                           f"applies to the slip-line rule only; with rule 'seed' it must be 0")
 
 
-def _check_linear(c: Config) -> None:
+def _check_box(c: Config) -> None:
+    """A box cell (silo, linear split-bottom): a step and a bin fit inside it."""
     g, L = c.geometry, c.spot.step
     if L >= min(g.width, g.height) / 2:
         raise ConfigError(f"[spot] step = {_fmt(L)}: must be below half the smaller of "
-                          f"width and height ({min(g.width, g.height) / 2:g})")
+                          f"width and height ({min(g.width, g.height) / 2:g}), or spots "
+                          f"cross the cell in one step")
     for name, extent in (("width", g.width), ("height", g.height)):
         if c.grid.spacing > extent:
             raise ConfigError(f"[grid] spacing = {_fmt(c.grid.spacing)}: must not exceed "
                               f"[geometry] {name} = {_fmt(extent)}")
+
+
+def _check_linear(c: Config) -> None:
+    _check_box(c)
     if c.walk.rule != "seed":
         raise ConfigError(f"[walk] rule = {_fmt(c.walk.rule)}: the linear cell has a "
                           f"prescribed drift, not a stress field; allowed: 'seed'")

@@ -34,7 +34,7 @@ def test_continuum_is_the_zero_flux_solution():
     cfg = config.load(assignments=BASE + ["spot.step=3", "geometry.height=24"])
     g = LinearSplitBottom.from_config(cfg)
     fields, _ = g.continuum()
-    x, z = g.grid.x, g.grid.z
+    x = g.grid.x
     rho = fields["spot_density"]
     # exact bin averages of the Gaussian in x and the exponential in z
     ex = g.grid.x_edges

@@ -2,7 +2,7 @@
 
 No configuration objects, no I/O, no printing. Installed as ``mcspot.kernels``.
 """
-from . import bench
+from . import bench  # noqa: F401  (mcspot.kernels.bench: the RNG-only loops)
 from .fold import bin_index, reflect_into
 from .steps import (drift_direction, linear_cell_drift, mcp_drift_direction,
                     seed_rule_moment_field, seed_rule_moments, seed_rule_step, slipline_choice,
