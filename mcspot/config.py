@@ -122,6 +122,15 @@ COMMON_SCHEMA: dict[str, dict[str, tuple[type, Any, str]]] = {
                                "(0: after every realization)"),
     },
 }
+# the closed cells (couette, linear_split_bottom): how spots start and how long they walk
+_CLOSED_CELL = {
+    "start": (str, lambda v: v in ("stationary", "uniform"),
+              "'stationary' (from the continuum density) or 'uniform'"),
+    "burn_in": (int, _non_negative, "an integer >= 0 (spot steps before recording)"),
+    "steps": (int, _positive, "an integer >= 1 (recorded spot steps per spot)"),
+}
+_CLOSED_CELL_COMPARE = {"exclude_walls": (float, _non_negative,
+                                          "a distance >= 0 (in units of L)")}
 KIND_SCHEMA: dict[str, dict[str, dict[str, tuple[type, Any, str]]]] = {
     "silo": {
         "geometry": {
@@ -165,14 +174,9 @@ KIND_SCHEMA: dict[str, dict[str, dict[str, tuple[type, Any, str]]]] = {
         },
         "material": {"friction_angle": (float, lambda v: 0 < v < 90,
                                         "an angle in (0, 90) degrees")},
-        "couette": {
-            "start": (str, lambda v: v in ("stationary", "uniform"),
-                      "'stationary' (from the continuum density) or 'uniform'"),
-            "burn_in": (int, _non_negative, "an integer >= 0 (spot steps before recording)"),
-            "steps": (int, _positive, "an integer >= 1 (recorded spot steps per spot)"),
-            "theta_bins": (int, _positive, "an integer >= 1 (azimuthal bins)"),
-        },
-        "compare": {"exclude_walls": (float, _non_negative, "a distance >= 0 (in units of L)")},
+        "couette": {**_CLOSED_CELL,
+                    "theta_bins": (int, _positive, "an integer >= 1 (azimuthal bins)")},
+        "compare": _CLOSED_CELL_COMPARE,
     },
     "linear_split_bottom": {
         "geometry": {
@@ -183,13 +187,8 @@ KIND_SCHEMA: dict[str, dict[str, dict[str, tuple[type, Any, str]]]] = {
             "shear_drift": (float, _non_negative, "a drift >= 0 along y far from the centre"),
             "shear_width": (float, _positive, "a width > 0 of the tanh shear profile (d)"),
         },
-        "linear": {
-            "start": (str, lambda v: v in ("stationary", "uniform"),
-                      "'stationary' (from the continuum density) or 'uniform'"),
-            "burn_in": (int, _non_negative, "an integer >= 0 (spot steps before recording)"),
-            "steps": (int, _positive, "an integer >= 1 (recorded spot steps per spot)"),
-        },
-        "compare": {"exclude_walls": (float, _non_negative, "a distance >= 0 (in units of L)")},
+        "linear": _CLOSED_CELL,
+        "compare": _CLOSED_CELL_COMPARE,
     },
 }
 

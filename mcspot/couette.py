@@ -2,9 +2,8 @@
 
 Closed annulus R_i < r < R_o, rough inner wall turning (sense ``rotation``), no gravity in
 the plane. The stress field is the Mohr-Coulomb closed form (``mcspot.stress``); P falls
-outward, so the bias b = ∇P (``stress.bias_direction`` with no body force) is −r̂
-everywhere, which the kernels take as given (a test checks it), and spots walk with the
-seed rule (d̂ ∝ (σ/P) b) or the slip-line rule. Spots are independent: each starts from the stationary continuum
+outward, so the bias b = ∇P (``stress.bias_direction``, no body force in the plane) points
+to the inner wall, and spots walk with the seed rule (d̂ ∝ (σ/P) b) or the slip-line rule. Spots are independent: each starts from the stationary continuum
 density (``start = "stationary"``) or uniformly, walks ``burn_in`` unrecorded spot steps,
 then ``steps`` recorded ones.
 
@@ -26,8 +25,10 @@ import numpy as np
 from . import kernels
 from .config import Config
 from .continuum import solve_annulus_zero_radial_flux
+from .cells import ClosedCellSums
 from .grid import Grid
-from .stress import couette_psi, slip_angle
+from .stats import weighted_line_slope
+from .stress import bias_direction, couette_stress, slip_angle
 
 FIELDS = {
     "spot_density": ("1", "spot density, mean 1 over the annulus"),
@@ -36,16 +37,6 @@ FIELDS = {
 }
 RULES = {"seed": kernels.SEED_RULE, "slipline": kernels.SLIPLINE_RULE}
 STEP_TABLE_NODES = 16385
-
-
-@dataclass(frozen=True)
-class AnnulusSums:
-    occupancy: np.ndarray
-    flux_r: np.ndarray
-    flux_theta: np.ndarray
-    spots: int
-    steps: int
-    substeps: int
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,10 +84,15 @@ class Couette:
         """The rule's step parameters at radii on a uniform grid (table, r0, spacing), from
         the closed-form ψ(r); the kernel and the continuum read the same nearest node."""
         r = np.linspace(self.inner_radius, self.outer_radius, STEP_TABLE_NODES)
-        psi = couette_psi(r, self.inner_radius, self.friction_angle, self.rotation)
-        table = kernels.annulus_step_table(RULES[self.rule], psi, math.sin(self.friction_angle),
+        dr = float(r[1] - r[0])
+        # a polar grid whose bin centres are the table's radii
+        nodes = Grid(r[0] - dr / 2, r[-1] + dr / 2, 0.0, 2 * math.pi, len(r), 1, ("r", "theta"))
+        field = couette_stress(nodes, self.friction_angle, self.rotation, self.inner_radius)
+        bias = bias_direction(field)[:, 0, :]
+        table = kernels.annulus_step_table(RULES[self.rule], field.psi[:, 0], bias,
+                                           math.sin(self.friction_angle),
                                            slip_angle(self.friction_angle))
-        return table, float(r[0]), float(r[1] - r[0])
+        return table, float(r[0]), dr
 
     def step_moments(self, radii: np.ndarray) -> np.ndarray:
         """(m_r, m_θ, C_rr, C_rθ, C_θθ) of one spot step at each radius."""
@@ -146,7 +142,7 @@ class Couette:
         theta = 2 * math.pi * rng.random(n)
         return r * np.cos(theta), r * np.sin(theta)
 
-    def walk(self, rng: np.random.Generator, n_spots: int) -> AnnulusSums:
+    def walk(self, rng: np.random.Generator, n_spots: int) -> ClosedCellSums:
         x, y = self.initial_positions(rng, n_spots)
         sums = np.zeros((*self.grid.shape, 3))
         table, r0, dr = self.step_table
@@ -154,20 +150,18 @@ class Couette:
             rng, RULES[self.rule], x, y, self.burn_in, self.steps, self.substeps, self.step,
             self.backward, self.inner_radius, self.outer_radius, table, r0, dr,
             self.credit_fraction, self.grid.x_lo, self.grid.hx, self.grid.hz, sums)
-        return AnnulusSums(sums[..., 0], sums[..., 1], sums[..., 2], n_spots, steps,
-                           self.substeps)
+        return ClosedCellSums.from_kernel(sums, n_spots, steps, self.substeps)
 
     @staticmethod
-    def counters(sums: AnnulusSums) -> dict[str, int]:
-        return {"spots": sums.spots, "spot_steps": sums.steps,
-                "walk_parts": sums.steps * sums.substeps}
+    def counters(sums: ClosedCellSums) -> dict[str, int]:
+        return sums.counters()
 
-    def fields(self, sums: AnnulusSums) -> dict[str, np.ndarray]:
+    def fields(self, sums: ClosedCellSums) -> dict[str, np.ndarray]:
         scale = self.area / (sums.steps * self.grid.bin_areas)
         velocity = -scale / self.wall_speed
         return {"spot_density": scale * sums.occupancy,
-                "velocity_r": velocity * sums.flux_r,
-                "velocity_theta": velocity * sums.flux_theta}
+                "velocity_r": velocity * sums.flux[..., 0],
+                "velocity_theta": velocity * sums.flux[..., 1]}
 
     def continuum(self, refine: int = 0) -> tuple[dict[str, np.ndarray], int]:
         sol, factor, wall_speed = self._radial
@@ -222,11 +216,3 @@ class Couette:
         out["continuum_decay_length"] = -1.0 / slope
         return out
 
-
-def weighted_line_slope(x, y, sigma):
-    """Slope of the weighted least-squares line through (x, y ± sigma), with its s.e."""
-    w = 1.0 / np.asarray(sigma) ** 2
-    xm = np.sum(w * x) / np.sum(w)
-    sxx = np.sum(w * (x - xm) ** 2)
-    slope = np.sum(w * (x - xm) * y) / sxx
-    return float(slope), float(1.0 / math.sqrt(sxx))

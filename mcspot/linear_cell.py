@@ -23,8 +23,9 @@ import numpy as np
 
 from . import kernels
 from .config import Config
-from .couette import weighted_line_slope
+from .cells import ClosedCellSums
 from .grid import Grid
+from .stats import weighted_line_slope
 
 FIELDS = {
     "spot_density": ("1", "spot density, mean 1 over the cross-section"),
@@ -33,15 +34,6 @@ FIELDS = {
     "velocity_z": ("d/step", "bare grain velocity, vertical"),
 }
 TABLE_NODES = 8193
-
-
-@dataclass(frozen=True)
-class BoxSums:
-    occupancy: np.ndarray
-    flux: np.ndarray            # (nx, nz, 3): x, y, z
-    spots: int
-    steps: int
-    substeps: int
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,7 +125,7 @@ class LinearSplitBottom:
         zs = self.height + np.log(u + (1 - u) * math.exp(-rate_z * self.height)) / rate_z
         return xs, zs
 
-    def walk(self, rng: np.random.Generator, n_spots: int) -> BoxSums:
+    def walk(self, rng: np.random.Generator, n_spots: int) -> ClosedCellSums:
         x, z = self.initial_positions(rng, n_spots)
         sums = np.zeros((*self.grid.shape, 4))
         table, x0, dx = self.drift_table
@@ -141,14 +133,13 @@ class LinearSplitBottom:
         steps = kernels.walk_closed_box(rng, x, z, self.burn_in, self.steps, self.substeps,
                                         self.step, g.x_lo, g.x_hi, g.z_lo, g.z_hi, table, x0, dx,
                                         g.x_lo, g.z_lo, g.hx, g.hz, sums)
-        return BoxSums(sums[..., 0], sums[..., 1:], n_spots, steps, self.substeps)
+        return ClosedCellSums.from_kernel(sums, n_spots, steps, self.substeps)
 
     @staticmethod
-    def counters(sums: BoxSums) -> dict[str, int]:
-        return {"spots": sums.spots, "spot_steps": sums.steps,
-                "walk_parts": sums.steps * sums.substeps}
+    def counters(sums: ClosedCellSums) -> dict[str, int]:
+        return sums.counters()
 
-    def fields(self, sums: BoxSums) -> dict[str, np.ndarray]:
+    def fields(self, sums: ClosedCellSums) -> dict[str, np.ndarray]:
         scale = self.grid.nx * self.grid.nz / sums.steps        # mean density 1, equal bins
         return {"spot_density": scale * sums.occupancy,
                 "velocity_x": -scale * sums.flux[..., 0],

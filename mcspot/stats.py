@@ -6,6 +6,7 @@ realizations one by one in a fixed order gives the same bits whatever process co
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,3 +50,12 @@ class RunningStats:
     @property
     def sem(self) -> np.ndarray:
         return np.sqrt(self.variance / self.count)
+
+
+def weighted_line_slope(x, y, sigma):
+    """Slope of the weighted least-squares line through (x, y ± sigma), with its s.e."""
+    w = 1.0 / np.asarray(sigma) ** 2
+    xm = np.sum(w * x) / np.sum(w)
+    sxx = np.sum(w * (x - xm) ** 2)
+    slope = np.sum(w * (x - xm) * y) / sxx
+    return float(slope), float(1.0 / math.sqrt(sxx))

@@ -123,12 +123,15 @@ def couette_pressure_ratio(r, inner_radius: float, friction_angle: float) -> np.
     return (np.tan(psi) / math.tan(couette_wall_angle(friction_angle))) ** s
 
 
-def couette_stress(grid: Grid, friction_angle: float, rotation: int = 1) -> StressField:
-    """The Couette stress field on a polar grid (P normalised to 1 at the inner wall)."""
+def couette_stress(grid: Grid, friction_angle: float, rotation: int = 1,
+                   inner_radius: float | None = None) -> StressField:
+    """The Couette stress field at the bin centres of a polar grid (P normalised to 1 at the
+    inner wall, by default the grid's lower edge; no bin centre may lie inside it)."""
     if not grid.polar:
         raise ValueError("couette_stress needs a polar (r, theta) grid")
     r = grid.x
-    psi = couette_psi(r, grid.x_lo, friction_angle, rotation)
-    pressure = couette_pressure_ratio(r, grid.x_lo, friction_angle)
+    wall = grid.x_lo if inner_radius is None else inner_radius
+    psi = couette_psi(r, wall, friction_angle, rotation)
+    pressure = couette_pressure_ratio(r, wall, friction_angle)
     return StressField(grid, friction_angle, np.repeat(pressure[:, None], grid.nz, axis=1),
                        np.repeat(psi[:, None], grid.nz, axis=1))

@@ -50,10 +50,11 @@ class Influence:
                 float(1.0 / (2.0 * self.sigma ** 2)))
 
     def __call__(self, r2: np.ndarray) -> np.ndarray:
-        """w at squared distances ``r2`` (NumPy)."""
-        w = np.full(np.shape(r2), self.peak) if self.kind == "uniform" else \
-            self.peak * np.exp(-np.asarray(r2) / (2.0 * self.sigma ** 2))
-        return np.where(np.asarray(r2) < self.radius ** 2, w, 0.0)
+        """w at squared distances ``r2``: the kernels' own ``influence``."""
+        r2 = np.asarray(r2, dtype=float)
+        kind, radius, w0, inv_two_sigma2 = self.kernel_args()
+        return kernels.influence_field(kind, np.ascontiguousarray(r2.ravel()), radius * radius,
+                                       w0, inv_two_sigma2).reshape(r2.shape)
 
     def normalised_stencil(self, hx: float, hz: float, oversample: int = 8) -> np.ndarray:
         """ŵ = φ_p w / V_s (unit integral) integrated over cells of hx × hz centred on a

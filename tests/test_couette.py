@@ -177,7 +177,7 @@ def test_numpy_reference_agrees_with_annulus_kernel(rule):
     (Bonferroni over bins at a family-wise 1e-3)."""
     from scipy import stats as sps
 
-    from mcspot.couette import AnnulusSums
+    from mcspot.cells import ClosedCellSums
     from mcspot.reference import walk_annulus as numpy_walk
     g = Couette.from_config(config.load(assignments=BASE + [f"walk.rule={rule}",
                                                             "couette.steps=40"]))
@@ -190,8 +190,7 @@ def test_numpy_reference_agrees_with_annulus_kernel(rule):
         sums, steps = numpy_walk(rng, rule, x, y, g.burn_in, g.steps, g.substeps, g.step,
                                  g.backward, g.inner_radius, g.outer_radius, table, r0, dr,
                                  g.grid)
-        fields = g.fields(AnnulusSums(sums[..., 0], sums[..., 1], sums[..., 2], 300, steps,
-                                      g.substeps))
+        fields = g.fields(ClosedCellSums.from_kernel(sums, 300, steps, g.substeps))
         for name in b:
             b[name].add(fields[name])
     for name in g.FIELDS:

@@ -75,7 +75,7 @@ def test_numpy_reference_agrees_with_kernel():
     agrees (Bonferroni over bins at a family-wise 1e-3)."""
     from scipy import stats as sps
 
-    from mcspot.linear_cell import BoxSums
+    from mcspot.cells import ClosedCellSums
     from mcspot.reference import walk_closed_box
     from mcspot.stats import RunningStats
     g = LinearSplitBottom.from_config(config.load(assignments=BASE + ["linear.steps=40"]))
@@ -90,7 +90,7 @@ def test_numpy_reference_agrees_with_kernel():
                 sums, steps = walk_closed_box(rng, x, z, g.burn_in, g.steps, g.substeps, g.step,
                                               g.grid.x_lo, g.grid.x_hi, g.grid.z_lo, g.grid.z_hi,
                                               table, x0, dx, g.grid)
-                fields = g.fields(BoxSums(sums[..., 0], sums[..., 1:], 300, steps, g.substeps))
+                fields = g.fields(ClosedCellSums.from_kernel(sums, 300, steps, g.substeps))
             else:
                 fields = g.fields(g.walk(rng, 300))
             for name in stats:

@@ -31,6 +31,16 @@ def influence(kind, r2, radius2, w0, inv_two_sigma2):
 
 
 @kernel
+def influence_field(kind, r2, radius2, w0, inv_two_sigma2):
+    """``influence`` at every squared distance of the flat array ``r2`` (for the continuum
+    side, which smooths the bare fields with the same w)."""
+    out = np.empty(r2.shape[0])
+    for k in range(r2.shape[0]):
+        out[k] = influence(kind, r2[k], radius2, w0, inv_two_sigma2)
+    return out
+
+
+@kernel
 def cell_index(x, z, x0, z0, inv_h, ncx, ncz):
     return bin_index(x, x0, inv_h, ncx) * ncz + bin_index(z, z0, inv_h, ncz)
 

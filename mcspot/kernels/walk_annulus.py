@@ -1,9 +1,8 @@
 """2D spot walks in a closed annulus R_i < r < R_o with reflecting walls (Couette cell).
 
 The stress field enters through a table of the rule's step parameters on a uniform grid of
-radii (``annulus_step_table``; nearest node), built once from ψ(r) with the shared
-step-distribution functions and read by the kernel and the continuum alike. The bias is
-b = −r̂ (toward the inner wall, along ∇P). Each spot step is taken as ``substeps`` equal
+radii (``annulus_step_table``; nearest node), built once from ψ(r) and the bias b(r) with the
+shared step-distribution functions and read by the kernel and the continuum alike. Each spot step is taken as ``substeps`` equal
 parts (1: the seed paper's walk). Each part is credited, like the box walk, at a point of
 its path: a fraction ``credit_fraction`` along it (0.5, the midpoint rule; 0 credits the
 start point, which tests use to show why not): 1/n of a unit of time to the occupancy and
@@ -22,15 +21,18 @@ SLIPLINE_RULE = 1
 
 
 @kernel
-def annulus_step_table(rule, psi_nodes, sin_phi, eps):
-    """Per-node step parameters with b = −r̂, in the local (r̂, θ̂) frame: seed rule
-    (d_r, d_θ, 0, 0, 0); slip-line rule (α̂_r, α̂_θ, β̂_r, β̂_θ, p_α), signed along b."""
+def annulus_step_table(rule, psi_nodes, bias_nodes, sin_phi, eps):
+    """Per-node step parameters in the local (r̂, θ̂) frame, from ψ and the bias b
+    (``bias_nodes[k]`` = (b_r, b_θ)): seed rule (d_r, d_θ, 0, 0, 0); slip-line rule
+    (α̂_r, α̂_θ, β̂_r, β̂_θ, p_α), signed along b."""
     out = np.zeros((psi_nodes.shape[0], 5))
     for k in range(psi_nodes.shape[0]):
+        b1 = bias_nodes[k, 0]
+        b2 = bias_nodes[k, 1]
         if rule == SEED_RULE:
-            out[k, 0], out[k, 1] = mcp_drift_direction(psi_nodes[k], sin_phi, -1.0, 0.0)
+            out[k, 0], out[k, 1] = mcp_drift_direction(psi_nodes[k], sin_phi, b1, b2)
         else:
-            a1, a2, c1, c2, p = slipline_choice(psi_nodes[k], eps, -1.0, 0.0)
+            a1, a2, c1, c2, p = slipline_choice(psi_nodes[k], eps, b1, b2)
             out[k, 0], out[k, 1], out[k, 2], out[k, 3], out[k, 4] = a1, a2, c1, c2, p
     return out
 
