@@ -32,6 +32,7 @@ from .tracers import initial_positions
 from .reference import walk_annulus as numpy_annulus_walk
 from .reference import walk_closed_box as numpy_box_walk
 from .reference import walk_box_seed_rule as numpy_walk
+from .reference import walk_split_bottom as numpy_split_bottom_walk
 from .reference import walk_box_tracers as numpy_tracer_walk
 
 
@@ -46,7 +47,10 @@ COUETTE = ["geometry.kind=couette", "couette.burn_in=0", "couette.steps=50", "wa
 WALKS = {("silo", "seed"): ([], 1.0),
          ("couette", "seed"): (COUETTE, 1 / 300),
          ("couette", "slipline"): (COUETTE + ["walk.rule=slipline"], 1 / 300),
-         ("linear_split_bottom", "seed"): (["linear.burn_in=0", "linear.steps=50"], 1 / 300)}
+         ("linear_split_bottom", "seed"): (["linear.burn_in=0", "linear.steps=50"], 1 / 300),
+         ("split_bottom", "seed"): (["geometry.split_radius=60", "geometry.outer_radius=80",
+                                     "geometry.height=24", "geometry.ring_boundary=split",
+                                     "walk.substeps=16"], 1 / 100)}
 
 
 def _silo_seed_numpy(geometry, rng, spots) -> int:
@@ -75,10 +79,20 @@ def _linear_numpy(geometry, rng, spots) -> int:
     return steps * geometry.substeps
 
 
+def _split_bottom_numpy(geometry, rng, spots) -> int:
+    table, du = geometry.ring_table
+    _, _, steps = numpy_split_bottom_walk(
+        rng, np.full(spots, geometry.split_radius), geometry.substeps, geometry.step,
+        geometry.vertical_drift, geometry.inner_radius, geometry.outer_radius, geometry.height,
+        table, du, geometry.boundary, geometry.boundary_dz, geometry.grid, geometry.max_steps)
+    return steps * geometry.substeps
+
+
 # the plain-NumPy reference of a walk: (geometry, rng, spots) -> work units (steps or parts)
 REFERENCES = {("silo", "seed"): _silo_seed_numpy, ("couette", "seed"): _couette_numpy,
               ("couette", "slipline"): _couette_numpy,
-              ("linear_split_bottom", "seed"): _linear_numpy}
+              ("linear_split_bottom", "seed"): _linear_numpy,
+              ("split_bottom", "seed"): _split_bottom_numpy}
 
 
 def _work(counters) -> int:
@@ -91,7 +105,7 @@ def _rng_bound(kind, rule, rng, spots, work) -> None:
     normals (seed rule) or two uniforms (slip-line rule) per part (Couette)."""
     if kind == "silo":
         draw_like_box_walk(rng, spots, work)
-    elif kind == "linear_split_bottom":
+    elif kind in ("linear_split_bottom", "split_bottom"):
         # three normals a part: two per part, then two per pair of parts
         draw_like_annulus_walk(rng, work, True)
         draw_like_annulus_walk(rng, (work + 1) // 2, True)

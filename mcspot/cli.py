@@ -239,7 +239,10 @@ def _run_one(args, cfg, out, resume=False, executor=None) -> int:
         executor = _executor(args, cfg)
     try:
         workers = executor.workers
-        print(f"mcspot {__version__}: {make_geometry(cfg).describe()}; "
+        geometry = make_geometry(cfg)
+        for text in getattr(geometry, "warnings", lambda: [])():
+            print(f"mcspot: warning: {text}", file=sys.stderr)
+        print(f"mcspot {__version__}: {geometry.describe()}; "
               f"{cfg.run.realizations} realizations x {cfg.run.spots} spots, seed "
               f"{cfg.run.seed}, {workers} {'dask ' if executor.name == 'dask' else ''}"
               f"worker{'s' if workers > 1 else ''}")
@@ -329,7 +332,24 @@ def cmd_bench(args) -> int:
 
 
 def cmd_plot(args) -> int:
-    from .plot import plot
+    from .geometry import make_geometry
+    from .plot import plot, plot_split_bottom_summary
+    if os.path.isdir(args.result):
+        # a sweep folder of split-bottom runs over the filling height: the summary figure
+        index = os.path.join(args.result, "index.json")
+        if not os.path.exists(index):
+            raise ResultFileError(f"{args.result}: a folder, but not a sweep (no index.json)")
+        with open(index) as fh:
+            points = json.load(fh)["points"]
+        results = [read_result(os.path.join(args.result, p["file"])) for p in points]
+        if not results or any(r.config.geometry.kind != "split_bottom" for r in results):
+            raise ResultFileError(f"{args.result}: the summary figure needs a sweep of "
+                                  f"split_bottom runs")
+        analyses = [make_geometry(r.config).analysis(r.fields, r.continuum) for r in results]
+        out = args.output or os.path.join(args.result, "split_bottom_summary.png")
+        plot_split_bottom_summary(analyses, out, results[0].config.geometry.outer_radius)
+        print(f"wrote {out}")
+        return 0
     result = read_result(args.result)
     for figure in plot(result, args.output or _figure_path(args.result)):
         print(f"wrote {figure}")

@@ -20,7 +20,8 @@ class ConfigError(ValueError):
     """A run configuration that cannot be used; the message names key, value and rule."""
 
 
-GEOMETRY_KINDS = ("silo", "couette", "linear_split_bottom")
+GEOMETRY_KINDS = ("silo", "couette", "linear_split_bottom", "split_bottom")
+RING_BOUNDARIES = ("band", "split", "torque")
 INFLUENCES = ("uniform", "gaussian")
 TRACER_STARTS = ("lattice", "random")
 GRAIN_AREA = math.pi / 4         # one grain of diameter d, in d^2
@@ -72,6 +73,18 @@ KIND_DEFAULTS: dict[str, dict[str, dict[str, Any]]] = {
                      "alpha": 0.05, "shear_drift": 0.5, "shear_width": 5.0},
         "linear": {"start": "stationary", "burn_in": 20, "steps": 200},
         "compare": {"exclude_walls": 1.0},
+    },
+    # the Fenistein-van Hecke cell in grain diameters (R_s = 85 mm, R_o = 105 mm, 0.3 mm
+    # grains), no inner cylinder, filled to H = 0.3 R_s
+    "split_bottom": {
+        "geometry": {"kind": "split_bottom", "inner_radius": 0.0, "split_radius": 283.0,
+                     "outer_radius": 350.0, "height": 85.0, "vertical_drift": 0.2,
+                     "ring_boundary": "band"},
+        "material": {"friction_angle": 30.0},
+        "walk": {"substeps": 64, "max_steps": 2000},
+        "grid": {"spacing": 0.75},
+        "run": {"realizations": 8, "spots": 4000},
+        "compare": {"exclude_bottom": 3.0, "exclude_top": 3.0, "exclude_boundary": 3.0},
     },
 }
 
@@ -190,6 +203,29 @@ KIND_SCHEMA: dict[str, dict[str, dict[str, tuple[type, Any, str]]]] = {
         "linear": _CLOSED_CELL,
         "compare": _CLOSED_CELL_COMPARE,
     },
+    "split_bottom": {
+        "geometry": {
+            "kind": _KIND_RULE,
+            "inner_radius": (float, _non_negative, "a radius >= 0 (grain diameters; 0: no "
+                             "inner cylinder)"),
+            "split_radius": (float, _positive, "a radius between inner_radius and "
+                             "outer_radius (grain diameters)"),
+            "outer_radius": (float, _positive, "a radius > split_radius (grain diameters)"),
+            "height": (float, _positive, "a filling height > 0 (grain diameters)"),
+            "vertical_drift": (float, lambda v: 0 < v <= 1, "a vertical drift d_perp in "
+                               "(0, 1] (spots rise L d_perp per step)"),
+            "ring_boundary": (str, lambda v: v in RING_BOUNDARIES, "one of "
+                              + ", ".join(map(repr, RING_BOUNDARIES))),
+        },
+        "material": {"friction_angle": (float, lambda v: 0 < v < 90,
+                                        "an angle in (0, 90) degrees")},
+        "compare": {
+            "exclude_bottom": (float, _non_negative, "a distance >= 0 (in units of L)"),
+            "exclude_top": (float, _non_negative, "a distance >= 0 (in units of L)"),
+            "exclude_boundary": (float, _non_negative, "a distance >= 0 from the ring "
+                                 "boundary (in part lengths L/sqrt(substeps))"),
+        },
+    },
 }
 
 
@@ -225,6 +261,17 @@ class LinearGeometry:
     alpha: float
     shear_drift: float
     shear_width: float
+
+
+@dataclass(frozen=True)
+class SplitBottomGeometry:
+    kind: str
+    inner_radius: float
+    split_radius: float
+    outer_radius: float
+    height: float
+    vertical_drift: float
+    ring_boundary: str
 
 
 @dataclass(frozen=True)
@@ -309,9 +356,10 @@ class ContinuumConfig:
 class CompareConfig:
     significance: float
     min_visits: int
-    exclude_bottom: float | None = None     # silo
-    exclude_top: float | None = None        # silo
+    exclude_bottom: float | None = None     # silo, split_bottom
+    exclude_top: float | None = None        # silo, split_bottom
     exclude_walls: float | None = None      # couette, linear_split_bottom
+    exclude_boundary: float | None = None   # split_bottom
 
 
 @dataclass(frozen=True)
@@ -323,7 +371,7 @@ class OutputConfig:
 
 @dataclass(frozen=True)
 class Config:
-    geometry: SiloGeometry | CouetteGeometry | LinearGeometry
+    geometry: SiloGeometry | CouetteGeometry | LinearGeometry | SplitBottomGeometry
     spot: SpotConfig
     walk: WalkConfig
     grid: GridConfig
@@ -332,7 +380,7 @@ class Config:
     compare: CompareConfig
     output: OutputConfig
     flow: FlowConfig | None = None              # silo
-    material: MaterialConfig | None = None      # couette
+    material: MaterialConfig | None = None      # couette, split_bottom
     couette: CouetteConfig | None = None        # couette
     linear: LinearConfig | None = None          # linear_split_bottom
     tracers: TracersConfig | None = None        # silo
@@ -362,7 +410,7 @@ _SECTION_CLASSES = {"spot": SpotConfig, "walk": WalkConfig, "grid": GridConfig,
                     "couette": CouetteConfig, "linear": LinearConfig,
                     "tracers": TracersConfig}
 _GEOMETRY_CLASSES = {"silo": SiloGeometry, "couette": CouetteGeometry,
-                     "linear_split_bottom": LinearGeometry}
+                     "linear_split_bottom": LinearGeometry, "split_bottom": SplitBottomGeometry}
 
 
 def _fmt(value) -> str:
@@ -504,8 +552,41 @@ def _check_linear(c: Config) -> None:
                           f"prescribed drift, not a stress field; allowed: 'seed'")
 
 
+def _check_split_bottom(c: Config) -> None:
+    g, L = c.geometry, c.spot.step
+    if not g.inner_radius < g.split_radius < g.outer_radius:
+        raise ConfigError(f"[geometry] split_radius = {_fmt(g.split_radius)}: the split must "
+                          f"lie between the walls, inner_radius = {_fmt(g.inner_radius)} < "
+                          f"split_radius < outer_radius = {_fmt(g.outer_radius)}")
+    gap = min(g.split_radius - g.inner_radius, g.outer_radius - g.split_radius)
+    if L >= gap or L >= g.height / 2:
+        raise ConfigError(f"[spot] step = {_fmt(L)}: must be below the distance from the split "
+                          f"to the nearer wall ({gap:g}) and half the filling height "
+                          f"({g.height / 2:g})")
+    if c.grid.spacing > min(gap, g.height):
+        raise ConfigError(f"[grid] spacing = {_fmt(c.grid.spacing)}: must not exceed the "
+                          f"distance from the split to the nearer wall or the height "
+                          f"({min(gap, g.height):g})")
+    if c.walk.rule != "seed":
+        raise ConfigError(f"[walk] rule = {_fmt(c.walk.rule)}: the split-bottom cell walks the "
+                          f"3D seed rule; allowed: 'seed'")
+    mean = g.height / (L * g.vertical_drift)
+    if c.walk.max_steps < mean:
+        raise ConfigError(f"[geometry] vertical_drift = {_fmt(g.vertical_drift)}: spots need "
+                          f"{mean:.0f} steps on average to rise through height = "
+                          f"{_fmt(g.height)} d, more than [walk] max_steps = "
+                          f"{c.walk.max_steps}; raise vertical_drift or max_steps")
+    if g.ring_boundary == "torque":
+        from .torque_minimization import max_open_height
+        h_max = max_open_height(g.split_radius)
+        if g.height >= h_max:
+            raise ConfigError(f"[geometry] ring_boundary = 'torque': height = {_fmt(g.height)} "
+                              f"d has no open torque-minimisation band (it exists up to "
+                              f"{h_max:.4g} d = {h_max / g.split_radius:.4f} split_radius)")
+
+
 _CONSISTENCY = {"silo": _check_silo, "couette": _check_couette,
-                "linear_split_bottom": _check_linear}
+                "linear_split_bottom": _check_linear, "split_bottom": _check_split_bottom}
 
 
 def from_dict(raw: dict) -> Config:

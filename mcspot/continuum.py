@@ -142,3 +142,89 @@ def solve_annulus_zero_radial_flux(r: np.ndarray, moments: np.ndarray) -> Radial
     rho /= np.sum(rho * r) / np.sum(r)
     flux_theta = m_t * rho - np.gradient(r * r * d_rt * rho, r) / (r * r)
     return RadialSolution(r, rho, flux_theta)
+
+
+@dataclass(frozen=True)
+class AxisymmetricSolution:
+    """ρ and J = (J_r, J_θ, J_z) at the cell centres of an (r, z) ``grid``, and ρ at the
+    split point of every interior radial face (``split_density``, shape (nr − 1, nz))."""
+    grid: Grid
+    density: np.ndarray
+    flux_r: np.ndarray
+    flux_theta: np.ndarray
+    flux_z: np.ndarray
+    split_density: np.ndarray
+
+
+def _relative_growth(a):
+    """(e^a − 1)/a, 1 at a = 0."""
+    small = np.abs(a) < 1e-8
+    return np.where(small, 1.0 + 0.5 * a, np.expm1(a) / np.where(small, 1.0, a))
+
+
+def solve_axisymmetric_fokker_planck(grid: Grid, radial_drift: np.ndarray,
+                                     radial_split: np.ndarray, theta_drift: np.ndarray,
+                                     vertical_drift: float, diffusion: float,
+                                     bottom_source: np.ndarray) -> AxisymmetricSolution:
+    """Steady axisymmetric state of J = m ρ − D ∇ρ, D constant (the seed rule's isotropic
+    step covariance: D = L²/2), in cylinder coordinates on the (r, z) ``grid``:
+
+        (1/r) ∂_r (r J_r) + ∂_z J_z = S,   J_θ = m_θ ρ.
+
+    The radial drift may jump between two cell centres (the ring boundary of the split-bottom
+    cell): the segment from centre i to centre i + 1 is split at ``radial_split[i, j]`` (the
+    distance from centre i) into two parts with constant drifts ``radial_drift[i, j]`` =
+    (m_r before, m_r after). Each face flux is the exact 1D flux of constant F through the
+    two parts, F = (ρ_i e^{a₁+a₂} − ρ_{i+1}) D / (ℓ₂ φ(a₂) + e^{a₂} ℓ₁ φ(a₁)),
+    a_k = m_k ℓ_k / D, φ(a) = (e^a − 1)/a: Scharfetter-Gummel when the two drifts agree,
+    and exact for a piecewise-constant drift in 1D. The vertical drift is constant.
+    ``theta_drift`` is m_θ averaged over each cell.
+
+    No flux through the walls r = grid.x_lo (the axis, when 0) and r = grid.x_hi, nor the
+    bottom except ``bottom_source`` (spots per step entering each bottom cell, all angles
+    together); absorbing (ρ = 0) top. Areas and volumes are per radian.
+    """
+    nr, nz = grid.shape
+    hr, hz = grid.hx, grid.hz
+    r_faces = grid.x_edges
+    r_centres = grid.x
+    index = np.arange(nr * nz).reshape(nr, nz)
+    rows, cols, vals = [], [], []
+
+    def couple(p, e, coef_p, coef_e, area):
+        # flux F = coef_p ρ_p + coef_e ρ_e leaves p and enters e
+        for a, b, v in ((p, p, coef_p), (p, e, coef_e), (e, p, -coef_p), (e, e, -coef_e)):
+            rows.append(a.ravel())
+            cols.append(b.ravel())
+            vals.append(np.broadcast_to(v * area, a.shape).ravel())
+
+    def two_part_flux(l1, m1, l2, m2):
+        a1, a2 = m1 * l1 / diffusion, m2 * l2 / diffusion
+        den = (l2 * _relative_growth(a2) + np.exp(a2) * l1 * _relative_growth(a1)) / diffusion
+        return np.exp(a1 + a2) / den, -1.0 / den, a1, l1
+
+    l1 = np.clip(radial_split, 0.0, hr)
+    rp, re, a1, _ = two_part_flux(l1, radial_drift[..., 0], hr - l1, radial_drift[..., 1])
+    couple(index[:-1, :], index[1:, :], rp, re, (r_faces[1:-1] * hz)[:, None])
+    zp, ze, _, _ = two_part_flux(hz / 2, vertical_drift, hz / 2, vertical_drift)
+    couple(index[:, :-1], index[:, 1:], zp, ze, (r_centres * hr)[:, None])
+    top = index[:, -1]
+    rows.append(top)
+    cols.append(top)
+    vals.append(2.0 * diffusion / hz * r_centres * hr)
+    a = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(nr * nz, nr * nz))
+    b = np.zeros(nr * nz)
+    b[index[:, 0]] = np.asarray(bottom_source) / (2.0 * np.pi)
+    rho = spla.spsolve(a, b).reshape(nr, nz)
+
+    fr = np.zeros((nr + 1, nz))
+    fr[1:-1] = rp * rho[:-1] + re * rho[1:]
+    # ρ at the split point, from the first part's exact profile
+    split_density = rho[:-1] * np.exp(a1) - fr[1:-1] * l1 / diffusion * _relative_growth(a1)
+    fz = np.zeros((nr, nz + 1))
+    fz[:, 1:-1] = zp * rho[:, :-1] + ze * rho[:, 1:]
+    fz[:, 0] = np.asarray(bottom_source) / (2.0 * np.pi * r_centres * hr)
+    fz[:, -1] = 2.0 * diffusion * rho[:, -1] / hz
+    return AxisymmetricSolution(grid, rho, 0.5 * (fr[:-1] + fr[1:]), theta_drift * rho,
+                                0.5 * (fz[:, :-1] + fz[:, 1:]), split_density)

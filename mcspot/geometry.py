@@ -14,17 +14,26 @@ A geometry is built from a ``Config`` (``from_config``) and offers:
 - ``comparison_mask(compare)``: bins that ``compare`` uses, given the [compare] config,
   and ``comparison_region(compare)``: those bins in words;
 - ``analysis(fields, continuum)``: geometry-specific numbers for ``compare`` and ``info``
-  (e.g. the Couette decay length), a JSON-ready dict.
+  (e.g. the Couette decay length), a JSON-ready dict, also stored as ``/analysis``;
+- optionally ``warnings()``: lines the run prints before it starts (settings that still
+  give a meaningful run, with the numbers).
 """
 from __future__ import annotations
+
+from functools import lru_cache
 
 from .config import Config
 from .couette import Couette
 from .linear_cell import LinearSplitBottom
 from .silo import Silo
+from .split_bottom import SplitBottom
 
-GEOMETRIES = {"silo": Silo, "couette": Couette, "linear_split_bottom": LinearSplitBottom}
+GEOMETRIES = {"silo": Silo, "couette": Couette, "linear_split_bottom": LinearSplitBottom,
+              "split_bottom": SplitBottom}
 
 
+@lru_cache(maxsize=4)
 def make_geometry(cfg: Config):
+    """The geometry of ``cfg``, cached per process: a worker running many realizations
+    builds the drift tables and the continuum solution (split-bottom R_b iteration) once."""
     return GEOMETRIES[cfg.geometry.kind].from_config(cfg)

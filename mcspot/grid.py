@@ -11,9 +11,9 @@ import numpy as np
 class Grid:
     """Regular bins on [x_lo, x_hi] × [z_lo, z_hi]; fields are indexed [first, second].
 
-    ``axes`` names the two coordinates: ("x", "z") for a Cartesian cross-section, or
+    ``axes`` names the two coordinates: ("x", "z") for a Cartesian cross-section,
     ("r", "theta") for a polar one, where x_* and z_* hold r and θ and bins are annular
-    sectors.
+    sectors, or ("r", "z") for an axisymmetric (cylinder) cross-section.
     """
     x_lo: float
     x_hi: float
@@ -32,7 +32,7 @@ class Grid:
 
     @property
     def polar(self) -> bool:
-        return self.axes[0] == "r"
+        return self.axes == ("r", "theta")
 
     @property
     def hx(self) -> float:

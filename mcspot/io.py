@@ -13,6 +13,8 @@ Layout (schema 1)::
     /counts/visits          spot-step midpoints credited to each bin, all realizations
     /continuum/<name>       continuum prediction on the same grid
     /continuum/nuisance/<name>   its response to the geometry's one nuisance parameter
+    /analysis               the geometry's analysis of the ensemble average (scalars as
+                            attributes, profiles as datasets; e.g. the split-bottom R_c(z), W(z))
                             (attrs: name; e.g. the silo's source offset δ, per step)
     /h5md, /particles/tracers/...   where there are tracers: the first realization's
                             trajectories in H5MD 1.1 layout (position/{step, time, value},
@@ -91,7 +93,8 @@ def write_result(path, cfg: Config, grid: Grid, stats: dict[str, RunningStats],
                  field_meta: dict[str, tuple[str, str]], visits: np.ndarray,
                  continuum: dict[str, np.ndarray], continuum_attrs: dict,
                  nuisance_name: str, nuisance_response: dict[str, np.ndarray], run_attrs: dict, spawn_keys: np.ndarray, steps_per_realization,
-                 complete: bool, realization_seeds=None, tracers: dict | None = None) -> None:
+                 complete: bool, realization_seeds=None, tracers: dict | None = None,
+                 analysis: dict | None = None) -> None:
     """Write a result file atomically: into ``path.tmp-PID``, then renamed to ``path``.
     ``realization_seeds``: the master seed of each realization (default: ``[run] seed``).
 
@@ -166,6 +169,15 @@ def write_result(path, cfg: Config, grid: Grid, stats: dict[str, RunningStats],
                  np.asarray(steps_per_realization, dtype=np.int64))
         if tracers is not None:
             _write_h5md(f, tracers)
+        if analysis:
+            a = f.create_group("analysis")
+            a.attrs["description"] = ("geometry-specific results of the ensemble average "
+                                      "(the geometry's analysis(); mcspot info prints them)")
+            for key, value in analysis.items():
+                if isinstance(value, (list, tuple, np.ndarray)):
+                    _dataset(a, key, np.asarray(value, dtype=float))
+                else:
+                    a.attrs[key] = value
     tmp = f"{path}.tmp-{os.getpid()}"
     try:
         with open(tmp, "wb") as fh:

@@ -222,7 +222,99 @@ def plot_trajectories(result: ResultFile, path, count: int = 60) -> None:
     plt.close(fig)
 
 
-PLOTTERS = {"silo": plot_silo, "couette": plot_couette, "linear_split_bottom": plot_linear}
+def plot_split_bottom(result: ResultFile, path) -> None:
+    """Cylindrical split-bottom cell (seed Fig. 4): ω(r) at three heights, Monte Carlo with
+    standard errors, continuum and the erf fits (left); R_c(z) with the fitted width as a
+    band, beside R_b(z), the split and the torque-minimisation band (right)."""
+    from .shear_zone import erf_profile
+    from .torque_minimization import band
+    geometry = make_geometry(result.config)
+    grid, step = result.grid, geometry.step
+    a = geometry.analysis(result.fields, result.continuum)
+    omega = result.fields["angular_velocity"]
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(12, 5))
+    heights = np.array(a["height"])
+    picks = sorted({int(round(k)) for k in np.linspace(0, len(heights) - 1, 3)}) \
+        if len(heights) else []
+    rs = geometry.split_radius
+    window = np.abs(grid.x - rs) <= 6 * step
+    for colour, k in zip(("tab:blue", "tab:orange", "tab:green"), picks):
+        iz = int(np.argmin(np.abs(grid.z - heights[k])))
+        x = grid.x[window]
+        ax0.errorbar((x - rs) / step, omega.mean[window, iz], yerr=omega.sem[window, iz],
+                     fmt="o", ms=3, color=colour, label=f"z = {grid.z[iz]:.3g} d")
+        ax0.plot((x - rs) / step, result.continuum["angular_velocity"][window, iz], "-",
+                 color=colour, lw=0.8)
+        fine = np.linspace(x[0], x[-1], 400)
+        ax0.plot((fine - rs) / step, erf_profile(fine, a["center"][k], a["width"][k], -1.0),
+                 "--", color=colour, lw=0.8,
+                 label=f"erf fit: R_c − R_s = {(a['center'][k] - rs) / step:+.3f} L, "
+                       f"W = {a['width'][k] / step:.3f} L")
+    ax0.set(xlabel="(r − R_s) / L", ylabel="ω = u_θ / (Ω r)",
+            title="ω(r) at three heights (lines: continuum; dashed: erf fits)")
+    ax0.legend(fontsize=7)
+    if len(heights):
+        centre, width = np.array(a["center"]), np.array(a["width"])
+        ax1.fill_betweenx(heights, centre - width, centre + width, color="tab:blue", alpha=0.25,
+                          label="R_c ± W (Monte Carlo)")
+        ax1.errorbar(centre, heights, xerr=a["center_sem"], fmt="o", ms=3, color="tab:blue",
+                     label="R_c (Monte Carlo)")
+    z = np.linspace(0, geometry.height, 200)
+    ax1.plot(geometry.boundary_at(z), z, "k-", lw=1, label=f"R_b(z) ('{geometry.ring_boundary}')")
+    try:
+        b = band(rs, geometry.height)
+        ax1.plot(b.r, b.z, "r--", lw=1, label="torque minimisation (Unger et al. 2004)")
+    except ValueError:
+        pass
+    ax1.axvline(rs, color="grey", lw=0.5)
+    ax1.set(xlabel="r (d)", ylabel="z (d)", ylim=(0, geometry.height),
+            xlim=(rs - max(6 * step, 0.3 * geometry.height), rs + 6 * step),
+            title="shear-band centre and width against height")
+    ax1.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def plot_split_bottom_summary(analyses: list[dict], path, outer_radius: float | None = None) -> None:
+    """R_c(H) and W(H) at the surface from split-bottom runs at several filling heights
+    (their ``analysis`` dicts), beside torque minimisation, the empirical centre law
+    (R_s − R_c)/R_s = (H/R_s)^{5/2}, and the empirical width law W ∝ H^{2/3}, which has no
+    universal prefactor: it is drawn through W = 50 d at H = 0.5 R_s (the experiments' zones
+    exceed 50 grains, physics notes §6)."""
+    from .torque_minimization import band_center, max_open_height
+    rows = sorted(analyses, key=lambda a: a["fill_height"])
+    rs, step = rows[0]["split_radius"], rows[0]["step"]
+    h = np.array([a["fill_height"] for a in rows]) / rs
+    centre = np.array([a["surface_center"] for a in rows]) / rs
+    centre_sem = np.array([a["surface_center_sem"] for a in rows]) / rs
+    width = np.array([a["surface_width"] for a in rows]) / step
+    width_sem = np.array([a["surface_width_sem"] for a in rows]) / step
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(12, 5))
+    fine = np.linspace(0.02, min(0.999 * max_open_height(1.0), 0.7), 80)
+    ax0.plot(fine, [band_center(1.0, x) for x in fine], "r-", lw=1,
+             label="torque minimisation (Unger et al. 2004)")
+    ax0.plot(fine, 1 - fine ** 2.5, "k--", lw=1, label="experiment: 1 − (H/R_s)^{5/2}")
+    ax0.errorbar(h, centre, yerr=centre_sem, fmt="o", ms=4, label="spot model (layer approx.)")
+    ax0.set(xlabel="H / R_s", ylabel="R_c(H) / R_s at the surface", ylim=(0.5, 1.05),
+            title="shear-band centre")
+    ax0.legend(fontsize=8)
+    ax1.errorbar(h, width, yerr=width_sem, fmt="o", ms=4, label="spot model (layer approx.)")
+    ax1.plot(fine, 50.0 / step * (fine / 0.5) ** (2 / 3), "k--", lw=1,
+             label="experiment: W ∝ H^{2/3} (through 50 d at H = 0.5 R_s)")
+    ax1.axhline(1.0, color="grey", lw=0.5)
+    ax1.set(xlabel="H / R_s", ylabel="W / L at the surface", yscale="log",
+            title="shear-band width: the spot model's stays of order L")
+    ax1.legend(fontsize=8)
+    if outer_radius:
+        fig.suptitle(f"R_s = {rs:g} d, R_o = {outer_radius:g} d, L = {step:g} d")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+PLOTTERS = {"silo": plot_silo, "couette": plot_couette, "linear_split_bottom": plot_linear,
+            "split_bottom": plot_split_bottom}
 
 
 def plot(result: ResultFile, path) -> list[str]:

@@ -181,3 +181,55 @@ def walk_box_tracers(rng, n_spots, step, x_left, x_right, z_top, inject_lo, inje
             if z >= z_top:
                 break
     return updates, steps, alive
+
+
+def walk_split_bottom(rng, r_start, substeps, step, vertical_drift, r_in, r_out, height,
+                      ring_table, ring_du, boundary, boundary_dz, grid, max_steps):
+    """Plain-NumPy reference of ``kernels.walk_split_bottom`` (all spots inside advanced
+    together, part by part). Returns (sums of shape grid.shape + (4,), exited, steps)."""
+    nr, nz = grid.shape
+    sums = np.zeros((4, nr * nz))
+    r = np.array(r_start, dtype=float)
+    z = np.zeros_like(r)
+    n_steps = np.zeros(r.size, dtype=np.int64)
+    alive = np.arange(r.size)
+    root = np.sqrt(substeps)
+    last = len(ring_table) - 1
+    part = 0
+    while alive.size:
+        if part % substeps == 0:
+            keep = n_steps[alive] < max_steps
+            alive = alive[keep]
+            n_steps[alive] += 1
+            if not alive.size:
+                break
+        ra, za = r[alive], z[alive]
+        rb = boundary[np.clip((za / boundary_dz + 0.5).astype(np.int64), 0, len(boundary) - 1)]
+        u = ra / rb - 1.0
+        row = np.minimum((np.abs(u) / ring_du + 0.5).astype(np.int64), last)
+        sign = np.where(u >= 0.0, 1.0, -1.0)
+        d_r, d_t = sign * ring_table[row, 0], sign * ring_table[row, 1]
+        xi = rng.standard_normal((3, alive.size))
+        s_r = step * (d_r / substeps + xi[0] / root)
+        s_t = step * (d_t / substeps + xi[1] / root)
+        s_z = step * (vertical_drift / substeps + xi[2] / root)
+        a, b = ra + 0.5 * s_r, 0.5 * s_t
+        rm, zm = np.hypot(a, b), za + 0.5 * s_z
+        credit = zm < height
+        folded = np.where(rm > r_out, 2 * r_out - rm, np.where(rm < r_in, 2 * r_in - rm, rm))
+        parity = np.where(folded != rm, -1.0, 1.0)
+        pz = np.where(zm < 0.0, -1.0, 1.0)
+        ir = np.clip(((folded - grid.x_lo) / grid.hx).astype(np.int64), 0, nr - 1)
+        iz = np.clip((np.abs(zm) / grid.hz).astype(np.int64), 0, nz - 1)
+        flat = (ir * nz + iz)[credit]
+        for c, weight in ((0, np.full(rm.size, 1.0 / substeps)),
+                          (1, parity * (a * s_r + b * s_t) / rm), (2, (a * s_t - b * s_r) / rm),
+                          (3, pz * s_z)):
+            sums[c] += np.bincount(flat, weights=weight[credit], minlength=nr * nz)
+        re = np.hypot(ra + s_r, s_t)
+        r[alive] = np.where(re > r_out, 2 * r_out - re, np.where(re < r_in, 2 * r_in - re, re))
+        z[alive] = np.abs(za + s_z)
+        alive = alive[z[alive] < height]
+        part += 1
+    exited = int(np.sum(z >= height))
+    return np.moveaxis(sums.reshape(4, nr, nz), 0, -1), exited, int(n_steps.sum())

@@ -54,7 +54,9 @@ def save(cfg: Config, path, result: EnsembleResult, continuum, response, refine:
          **(extra or {})},
         np.asarray(keys, dtype=np.int64)[:, None], result.per_realization_steps,
         complete=result.complete, realization_seeds=seeds,
-        tracers=None if result.tracers is None else geometry.tracer_summary(result.tracers))
+        tracers=None if result.tracers is None else geometry.tracer_summary(result.tracers),
+        analysis=geometry.analysis(result.stats, continuum)
+        if result.stats and next(iter(result.stats.values())).count >= 2 else None)
 
 
 def ensemble_from_file(saved: ResultFile) -> EnsembleResult:

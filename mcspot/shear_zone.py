@@ -2,10 +2,11 @@
 (Fenistein and van Hecke 2003; physics notes §6), s = ±1 the sense of the profile."""
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import curve_fit
+from scipy.optimize import OptimizeWarning, curve_fit
 from scipy.special import erf
 from scipy.stats import chi2 as chi2_distribution
 
@@ -40,9 +41,13 @@ def fit_erf_profile(r, omega, sem) -> ErfFit:
     # start: the half-way crossing and the spread of the transition
     centre0 = float(r[np.argmin(np.abs(omega - 0.5))])
     width0 = max(float(np.ptp(r)) / 10.0, 1e-6)
-    params, cov = curve_fit(lambda x, c, w: erf_profile(x, c, w, sense), r, omega,
-                            p0=(centre0, width0), sigma=sem, absolute_sigma=True,
-                            maxfev=20_000)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", OptimizeWarning)
+        params, cov = curve_fit(lambda x, c, w: erf_profile(x, c, w, sense), r, omega,
+                                p0=(centre0, width0), sigma=sem, absolute_sigma=True,
+                                maxfev=20_000)
+    if not np.all(np.isfinite(cov)):
+        raise RuntimeError("fit_erf_profile: the data do not determine R_c and W")
     residual = (omega - erf_profile(r, params[0], params[1], sense)) / sem
     return ErfFit(float(params[0]), float(np.sqrt(cov[0, 0])), abs(float(params[1])),
                   float(np.sqrt(cov[1, 1])), float(residual @ residual), int(r.size - 2))

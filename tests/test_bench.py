@@ -11,7 +11,7 @@ def test_bench_json_is_complete_and_consistent(run_cli):
     r = json.loads(proc.stdout)
     walks = {(w["geometry"], w["rule"]): w for w in r["walks"]}
     assert set(walks) == {("silo", "seed"), ("couette", "seed"), ("couette", "slipline"),
-                          ("linear_split_bottom", "seed")}
+                          ("linear_split_bottom", "seed"), ("split_bottom", "seed")}
     assert walks[("silo", "seed")]["unit"] == "spot-steps"
     assert walks[("couette", "slipline")]["unit"] == "walk parts"
     for walk in walks.values():

@@ -1,0 +1,116 @@
+"""3D spot walks in the cylindrical split-bottom cell, layer approximation (seed section 3).
+
+The state is axisymmetric: a spot is (r, z); its azimuthal displacement is only credited to
+the flux. Each horizontal slice has a ring boundary R_b(z) (``boundary``: values on uniform
+heights, nearest node). Around it the in-plane drift is the plane-strain Mohr-Coulomb Couette
+field of a rough wall at R_b turning forward: ``ring_table[k]`` = (d_r, d_θ) at
+r / R_b = 1 + k·du in the outer ring; in the inner ring, at R_b − s, the point mirror
+−(d_r, d_θ) of the outer field at R_b + s (the inner ring sees the boundary turn backward).
+The vertical drift d_⊥ is constant. A spot step is the 3D seed rule ΔR = L (d + ξ), taken
+in ``substeps`` parts like the closed cells, each part's (r̂, θ̂, ẑ) frame at its start.
+
+Spots enter at the bottom at ``r_start``, reflect off the walls (r → 2R − r) and the bottom,
+and leave when they reach the free surface. Each part is credited at its folded midpoint:
+1/n of a unit of time to the occupancy and its displacement, in the (r̂, θ̂, ẑ) frame of the
+midpoint (radial and vertical components flipped where folded), to the flux.
+"""
+import numpy as np
+
+from .jit import kernel
+from .walk_annulus import reflect_radially
+
+
+@kernel
+def ring_drift(ring_table, inv_du, r, boundary_radius):
+    """In-plane drift (d_r, d_θ) at radius r of a slice with ring boundary R_b."""
+    last = ring_table.shape[0] - 1
+    u = r / boundary_radius - 1.0
+    if u >= 0.0:
+        i = min(int(u * inv_du + 0.5), last)
+        return ring_table[i, 0], ring_table[i, 1]
+    i = min(int(-u * inv_du + 0.5), last)
+    return -ring_table[i, 0], -ring_table[i, 1]
+
+
+@kernel
+def boundary_at(boundary, inv_dz, z):
+    """R_b at height z (nearest node of the uniform table over [0, H])."""
+    return boundary[min(max(int(z * inv_dz + 0.5), 0), boundary.shape[0] - 1)]
+
+
+@kernel
+def walk_split_bottom(rng, r_start, substeps, step, vertical_drift, r_in, r_out, height,
+                      ring_table, ring_du, boundary, boundary_dz,
+                      bins_r0, bins_hr, bins_hz, sums, max_steps):
+    """Walk one spot from each (r_start[k], 0) until it leaves at z = ``height``.
+    ``sums[ir, iz]`` accumulates (occupancy, ΔR_r, ΔR_θ, ΔR_z).
+    Returns (spots exited, spots stuck after ``max_steps`` steps, spot steps taken)."""
+    nr = sums.shape[0]
+    nz = sums.shape[1]
+    inv_hr = 1.0 / bins_hr
+    inv_hz = 1.0 / bins_hz
+    inv_du = 1.0 / ring_du
+    inv_dz = 1.0 / boundary_dz
+    inv_n = 1.0 / substeps
+    inv_root = 1.0 / np.sqrt(substeps)
+    part = step * inv_root
+    exited = 0
+    stuck = 0
+    steps = 0
+    for k in range(r_start.shape[0]):
+        r = r_start[k]
+        z = 0.0
+        n = 0
+        inside = True
+        while inside:
+            if n == max_steps:
+                stuck += 1
+                break
+            n += 1
+            for _ in range(substeps):
+                d_r, d_t = ring_drift(ring_table, inv_du, r, boundary_at(boundary, inv_dz, z))
+                # a part is a seed-rule step of L/√n with drift d/√n: L (d/n + ξ/√n)
+                s_r = part * (d_r * inv_root + rng.standard_normal())
+                s_t = part * (d_t * inv_root + rng.standard_normal())
+                s_z = part * (vertical_drift * inv_root + rng.standard_normal())
+                # midpoint, in the plane spanned by r̂ and θ̂ at the start
+                a = r + 0.5 * s_r
+                b = 0.5 * s_t
+                rm = np.sqrt(a * a + b * b)
+                zm = z + 0.5 * s_z
+                if zm < height:
+                    folded, parity = reflect_radially(rm, r_in, r_out)
+                    pz = 1.0
+                    if zm < 0.0:
+                        zm = -zm
+                        pz = -1.0
+                    ir = min(max(int((folded - bins_r0) * inv_hr), 0), nr - 1)
+                    iz = min(int(zm * inv_hz), nz - 1)
+                    sums[ir, iz, 0] += inv_n
+                    sums[ir, iz, 1] += parity * (a * s_r + b * s_t) / rm
+                    sums[ir, iz, 2] += (a * s_t - b * s_r) / rm
+                    sums[ir, iz, 3] += pz * s_z
+                a = r + s_r
+                r, _ = reflect_radially(np.sqrt(a * a + s_t * s_t), r_in, r_out)
+                z += s_z
+                if z < 0.0:
+                    z = -z
+                if z >= height:
+                    inside = False
+                    break
+        if not inside:
+            exited += 1
+        steps += n
+    return exited, stuck, steps
+
+
+@kernel
+def split_bottom_drift_field(ring_table, ring_du, boundary, boundary_dz, radii, heights):
+    """(d_r, d_θ) at the points (radii[k], heights[k]), as the kernel reads them."""
+    out = np.empty((radii.shape[0], 2))
+    inv_du = 1.0 / ring_du
+    inv_dz = 1.0 / boundary_dz
+    for k in range(radii.shape[0]):
+        out[k, 0], out[k, 1] = ring_drift(ring_table, inv_du, radii[k],
+                                          boundary_at(boundary, inv_dz, heights[k]))
+    return out

@@ -1,0 +1,425 @@
+"""The cylindrical split-bottom cell in the layer approximation (seed section 3, Fig. 4;
+physics notes §5.4; docs/physics.md §4d).
+
+A cylinder of filling height H between an inner wall R_in (0: none) and an outer wall R_o.
+The bottom disc r < R_s turns with angular velocity Ω (with the inner wall), the outer ring
+of the bottom and the outer wall are at rest. The medium is a stack of thin slices, each
+plane-strain: at height z the ring boundary R_b(z) separates an inner ring that turns with
+the disc from an outer ring at rest. The outer ring is the Mohr-Coulomb Couette cell of a
+rough wall at R_b (``stress.couette_psi`` at r/R_b, bias ∇P toward R_b); the inner ring,
+which Mohr-Coulomb cannot continue into (ψ_w is the maximum of r² sin 2ψ tan^{sin φ} ψ, so
+the slice inside R_b is below yield), gets the point mirror of that field at the same
+distance from R_b: the boundary turns backward as seen from the inner ring. A constant
+vertical drift d_⊥ is added. Spots enter at the split at the bottom (one per step), walk the
+3D seed rule, and leave at the free surface.
+
+The ring boundary (``[geometry] ring_boundary``):
+- "band" (default, self-consistent): R_b(z) is the centre of the spot band at that height,
+  the density-weighted mean radius ∫ r ρ dr / ∫ ρ dr within FIT_HALF_WIDTH L of R_b, from the
+  continuum solution for that R_b(z), iterated to a fixed point from R_b = R_s: the shear is
+  where the spots are, and the spots are pinned at the split where they enter. (The spot
+  flux line from the split is not usable: the radial flux at a cusp of ρ jumps with the sign
+  of the band's offset from R_b, and the iteration oscillates by several d.)
+- "split": R_b = R_s at every height (the band held straight up);
+- "torque": R_b(z) = the torque-minimisation band of Unger et al. (2004) for this filling
+  height (``mcspot.torque_minimization``): what the spot model makes of the observed centre.
+
+Grain velocity: u = Ω r inside R_b, plus the spot-driven velocity −J. The two match at R_b
+when Ω R_b equals the jump of the spot-driven u_θ across R_b, which fixes the unit of the
+spot-driven velocity in each slice (the layer approximation normalises each slice to its own
+driving, as the Couette cell is normalised to its wall speed): ω = u_θ / (Ω r) is 1 deep in
+the inner ring and 0 deep in the outer ring. The jump is taken from the continuum solution
+(−2 L d_θ(R_b⁺) ρ(R_b, z)), for the Monte Carlo too.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from . import kernels
+from .config import Config
+from .continuum import segment_overlap, solve_axisymmetric_fokker_planck
+from .grid import Grid
+from .stress import bias_direction, couette_stress, slip_angle
+
+FIELDS = {
+    "spot_density": ("1/d^3", "spots per unit volume, one spot entering per step"),
+    "velocity_r": ("d/step", "bare grain velocity, radial, one spot entering per step"),
+    "velocity_z": ("d/step", "bare grain velocity, vertical, one spot entering per step"),
+    "angular_velocity": ("Omega", "omega = u_theta / (Omega r): the inner ring's rotation plus "
+                         "the spot-driven velocity, Omega R_b = its jump across R_b"),
+}
+RING_TABLE_NODES = 16385
+BOUNDARY_NODES = 2049
+FIT_HALF_WIDTH = 8.0        # the erf fit uses bins within this many L of R_b(z)
+BAND_ITERATIONS = 8
+BAND_TOLERANCE = 0.01       # d: the band centre's fixed point
+
+
+@dataclass(frozen=True)
+class SplitBottomSums:
+    occupancy: np.ndarray
+    flux: np.ndarray          # (..., 3): ΔR_r, ΔR_θ, ΔR_z
+    injected: int
+    exited: int
+    stuck: int
+    steps: int
+    substeps: int
+
+
+def crossing_steps(height: float, step: float, vertical_drift: float) -> tuple[float, float]:
+    """Mean and standard deviation of the spot steps a spot needs to rise through the
+    filling height: first passage of a drift L d_⊥ with variance L² per step (inverse
+    Gaussian, mean H / (L d_⊥), variance H / (L d_⊥³))."""
+    mean = height / (step * vertical_drift)
+    return mean, math.sqrt(height / (step * vertical_drift ** 3))
+
+
+@dataclass(frozen=True, eq=False)
+class SplitBottom:
+    FIELDS = FIELDS
+    NUISANCE = "outer amplitude - 1"
+
+    inner_radius: float
+    split_radius: float
+    outer_radius: float
+    height: float
+    friction_angle: float       # radians
+    vertical_drift: float
+    ring_boundary: str
+    step: float
+    substeps: int
+    max_steps: int
+    grid: Grid
+    exclude_bottom: float
+    exclude_top: float
+    exclude_boundary: float
+
+    @classmethod
+    def from_config(cls, cfg: Config) -> "SplitBottom":
+        g = cfg.geometry
+        nr = max(1, math.ceil((g.outer_radius - g.inner_radius) / cfg.grid.spacing - 1e-9))
+        nz = max(1, math.ceil(g.height / cfg.grid.spacing - 1e-9))
+        grid = Grid(g.inner_radius, g.outer_radius, 0.0, g.height, nr, nz, ("r", "z"))
+        return cls(g.inner_radius, g.split_radius, g.outer_radius, g.height,
+                   math.radians(cfg.material.friction_angle), g.vertical_drift,
+                   g.ring_boundary, cfg.spot.step, cfg.walk.substeps, cfg.walk.max_steps, grid,
+                   cfg.compare.exclude_bottom, cfg.compare.exclude_top,
+                   cfg.compare.exclude_boundary)
+
+    def describe(self) -> str:
+        parts = f", {self.substeps} sub-steps" if self.substeps > 1 else ""
+        return (f"split-bottom R_in = {self.inner_radius:g}, R_s = {self.split_radius:g}, "
+                f"R_o = {self.outer_radius:g}, H = {self.height:g} d, "
+                f"phi = {math.degrees(self.friction_angle):g} deg, L = {self.step:g} d, "
+                f"d_perp = {self.vertical_drift:g}, ring boundary '{self.ring_boundary}', "
+                f"seed rule{parts}")
+
+    def warnings(self) -> list[str]:
+        mean, spread = crossing_steps(self.height, self.step, self.vertical_drift)
+        if self.max_steps < mean + 5 * spread:
+            return [f"[walk] max_steps = {self.max_steps}: spots need {mean:.0f} ± {spread:.0f} "
+                    f"steps to rise through H = {self.height:g} d at d_perp = "
+                    f"{self.vertical_drift:g}; some will be stopped (counted as stuck)"]
+        return []
+
+    # --- the drift field -------------------------------------------------------------------
+
+    @cached_property
+    def ring_table(self):
+        """(d_r, d_θ) of the outer ring at r/R_b = 1 + k du, and du: the Couette closed form
+        for a rough wall of radius 1 turning forward, bias from ``stress.bias_direction``."""
+        reach = max(1.0, 1.2 * self.outer_radius / self.min_boundary - 1.0)
+        u = 1.0 + np.linspace(0.0, reach, RING_TABLE_NODES)
+        du = float(u[1] - u[0])
+        nodes = Grid(u[0] - du / 2, u[-1] + du / 2, 0.0, 2 * math.pi, len(u), 1, ("r", "theta"))
+        field = couette_stress(nodes, self.friction_angle, 1, 1.0)
+        bias = bias_direction(field)[:, 0, :]
+        table = kernels.annulus_step_table(kernels.SEED_RULE, field.psi[:, 0], bias,
+                                           math.sin(self.friction_angle),
+                                           slip_angle(self.friction_angle))
+        return np.ascontiguousarray(table[:, :2]), du
+
+    @property
+    def min_boundary(self) -> float:
+        if self.ring_boundary == "torque":
+            return float(self._torque_band.r.min())
+        return self.split_radius
+
+    @cached_property
+    def _torque_band(self):
+        from .torque_minimization import band
+        return band(self.split_radius, self.height)
+
+    @property
+    def boundary_dz(self) -> float:
+        return self.height / (BOUNDARY_NODES - 1)
+
+    @cached_property
+    def boundary(self) -> np.ndarray:
+        """R_b on BOUNDARY_NODES uniform heights over [0, H]."""
+        z = np.linspace(0.0, self.height, BOUNDARY_NODES)
+        if self.ring_boundary == "split":
+            return np.full(z.shape, self.split_radius)
+        if self.ring_boundary == "torque":
+            b = self._torque_band
+            order = np.argsort(b.z)
+            return np.interp(z, b.z[order], b.r[order])
+        return self._band_centre[0]
+
+    def drift(self, r: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """(m_r, m_θ, m_z) of one spot step at the points (r, z), as the kernel reads d."""
+        table, du = self.ring_table
+        r, z = np.broadcast_arrays(np.asarray(r, float), np.asarray(z, float))
+        d = kernels.split_bottom_drift_field(table, du, self.boundary, self.boundary_dz,
+                                             np.ascontiguousarray(r.ravel()),
+                                             np.ascontiguousarray(z.ravel()))
+        out = np.empty(r.shape + (3,))
+        out[..., :2] = self.step * d.reshape(r.shape + (2,))
+        out[..., 2] = self.step * self.vertical_drift
+        return out
+
+    # --- the continuum ---------------------------------------------------------------------
+
+    @property
+    def refinement(self) -> int:
+        """Solver cells no wider than L/8 (the density has a cusp at R_b), within 400k."""
+        g = self.grid
+        factor = max(1, math.ceil(max(g.hx, g.hz) / (self.step / 8.0) - 1e-9))
+        while factor > 1 and g.nx * g.nz * factor * factor > 400_000:
+            factor -= 1
+        return factor
+
+    def _in_plane_drift(self, boundary: np.ndarray, r: np.ndarray, z: np.ndarray):
+        """(d_r, d_θ) at the points (r, z) for the ring boundary nodes ``boundary``."""
+        table, du = self.ring_table
+        r, z = np.broadcast_arrays(r, z)
+        d = kernels.split_bottom_drift_field(table, du, boundary, self.boundary_dz,
+                                             np.ascontiguousarray(r.ravel(), dtype=float),
+                                             np.ascontiguousarray(z.ravel(), dtype=float))
+        return d.reshape(r.shape + (2,))
+
+    def solver_inputs(self, boundary: np.ndarray):
+        """What ``continuum.solve_axisymmetric_fokker_planck`` needs for the ring boundary
+        nodes ``boundary``, on the refined bins: (grid, radial drift pairs, split distances,
+        cell-averaged m_θ, m_z, D). The radial segments between cell centres are split at
+        R_b where it lies between them (so the drift's jump sits where the kernel has it),
+        else halfway."""
+        fine = self.grid.refined(self.refinement)
+        h, L = fine.hx, self.step
+        rc, z = fine.x, fine.z
+        rb = boundary[np.clip(np.rint(z / self.boundary_dz).astype(int), 0, len(boundary) - 1)]
+        left = rc[:-1, None]
+        crosses = (left < rb[None, :]) & (rb[None, :] < left + h)
+        split = np.where(crosses, rb[None, :] - left, h / 2)
+        before = self._in_plane_drift(boundary, left + split / 2, z[None, :])[..., 0]
+        after = self._in_plane_drift(boundary, left + (split + h) / 2, z[None, :])[..., 0]
+        sub = (np.arange(8) + 0.5) / 8 - 0.5
+        theta = self._in_plane_drift(boundary, rc[:, None, None] + h * sub[None, None, :],
+                                     z[None, :, None])[..., 1].mean(axis=-1)
+        return (fine, L * np.stack([before, after], axis=-1), split, L * theta,
+                L * self.vertical_drift, 0.5 * L * L)
+
+    def _solve(self, boundary: np.ndarray):
+        """(the continuum solution for ``boundary``, ρ at R_b in every solver row)."""
+        inputs = self.solver_inputs(boundary)
+        fine = inputs[0]
+        h = fine.hx
+        source = segment_overlap(fine.x_edges, self.split_radius - h / 2,
+                                 self.split_radius + h / 2) / h
+        sol = solve_axisymmetric_fokker_planck(*inputs, source)
+        rb = boundary[np.clip(np.rint(fine.z / self.boundary_dz).astype(int), 0,
+                              len(boundary) - 1)]
+        face = np.clip(np.searchsorted(fine.x, rb) - 1, 0, fine.nx - 2)
+        return sol, sol.split_density[face, np.arange(fine.nz)]
+
+    @cached_property
+    def _band_centre(self):
+        """Fixed point of R_b(z) = the centre of the spot band at the same height (see the
+        module notes), from R_b = R_s. Returns (boundary nodes, iterations, last change)."""
+        z_nodes = np.linspace(0.0, self.height, BOUNDARY_NODES)
+        boundary = np.full(BOUNDARY_NODES, self.split_radius)
+        change = math.inf
+        for iteration in range(1, BAND_ITERATIONS + 1):
+            sol, _ = self._solve(boundary)
+            r, z = sol.grid.x, sol.grid.z
+            rb = np.interp(z, z_nodes, boundary)
+            weight = sol.density * (np.abs(r[:, None] - rb[None, :]) <= FIT_HALF_WIDTH * self.step)
+            centre = (r @ weight) / weight.sum(axis=0)
+            new = np.interp(z_nodes, np.concatenate([[0.0], z]),
+                            np.concatenate([[self.split_radius], centre]))
+            change = float(np.max(np.abs(new - boundary)))
+            boundary = new
+            if change < BAND_TOLERANCE:
+                break
+        return boundary, iteration, change
+
+    @cached_property
+    def _solution(self):
+        """(continuum solution, ρ at R_b in every solver row) for the run's R_b(z)."""
+        return self._solve(self.boundary)
+
+    def boundary_at(self, z) -> np.ndarray:
+        z = np.asarray(z, dtype=float)
+        i = np.clip(np.rint(z / self.boundary_dz).astype(int), 0, BOUNDARY_NODES - 1)
+        return self.boundary[i]
+
+    @cached_property
+    def jump(self) -> np.ndarray:
+        """Ω R_b at the bin heights: the jump of the spot-driven u_θ across R_b in the
+        continuum, −2 L d_θ(R_b⁺) ρ(R_b, z)."""
+        sol, boundary_density = self._solution
+        rho = np.interp(self.grid.z, sol.grid.z, boundary_density)
+        d_theta = self.ring_table[0][0, 1]
+        return -2.0 * self.step * d_theta * rho
+
+    def _radial_average(self, fine_values: np.ndarray, factor: int) -> np.ndarray:
+        """Volume averages over the bins of values on ``grid.refined(factor)``."""
+        g = self.grid
+        r = g.refined(factor).x
+        weighted = (fine_values * r[:, None]).reshape(g.nx, factor, g.nz, factor).sum(axis=(1, 3))
+        return weighted / (r.reshape(g.nx, factor).sum(axis=1)[:, None] * factor)
+
+    def angular_velocity(self, u_theta: np.ndarray) -> np.ndarray:
+        """ω of the bins from the bin-averaged spot-driven u_θ: the inner ring's rigid
+        rotation averaged over each bin (volume-weighted Ω r inside R_b(z), over Ω r_c)
+        plus u_θ R_b / (jump r_c)."""
+        g = self.grid
+        lo, hi = g.x_edges[:-1, None], g.x_edges[1:, None]
+        boundary = self.boundary_at(g.z)[None, :]
+        inside = np.clip(np.minimum(hi, boundary), lo, None)
+        rc = g.x[:, None]
+        rigid = (inside ** 3 - lo ** 3) / 3.0 / (0.5 * (hi ** 2 - lo ** 2) * rc)
+        return rigid + u_theta * boundary / (self.jump[None, :] * rc)
+
+    def continuum(self, refine: int = 0) -> tuple[dict[str, np.ndarray], int]:
+        sol, _ = self._solution
+        factor = self.refinement
+        avg = lambda v: self._radial_average(v, factor)     # noqa: E731
+        return {"spot_density": avg(sol.density), "velocity_r": avg(-sol.flux_r),
+                "velocity_z": avg(-sol.flux_z),
+                "angular_velocity": self.angular_velocity(avg(-sol.flux_theta))}, factor
+
+    def nuisance_response(self, refine: int = 0) -> dict[str, np.ndarray]:
+        """The finite step fixes the band's amplitude only up to a factor near the cusp at
+        R_b, as at the walls of the closed cells: the response of the density and of the
+        spot-driven velocities to that amplitude is the field itself. u_r, which vanishes
+        but for the curvature and the source, is compared as it is."""
+        fields, _ = self.continuum(refine)
+        rigid = self.angular_velocity(np.zeros(self.grid.shape))
+        return {"spot_density": fields["spot_density"], "velocity_z": fields["velocity_z"],
+                "angular_velocity": fields["angular_velocity"] - rigid}
+
+    # --- the Monte Carlo -------------------------------------------------------------------
+
+    def walk(self, rng: np.random.Generator, n_spots: int) -> SplitBottomSums:
+        sums = np.zeros((*self.grid.shape, 4))
+        table, du = self.ring_table
+        g = self.grid
+        start = np.full(n_spots, self.split_radius)
+        exited, stuck, steps = kernels.walk_split_bottom(
+            rng, start, self.substeps, self.step, self.vertical_drift, self.inner_radius,
+            self.outer_radius, self.height, table, du, self.boundary, self.boundary_dz,
+            g.x_lo, g.hx, g.hz, sums, self.max_steps)
+        return SplitBottomSums(sums[..., 0], sums[..., 1:], n_spots, exited, stuck, steps,
+                               self.substeps)
+
+    @staticmethod
+    def counters(sums: SplitBottomSums) -> dict[str, int]:
+        return {"spots": sums.injected, "spots_exited": sums.exited, "spots_stuck": sums.stuck,
+                "spot_steps": sums.steps, "walk_parts": sums.steps * sums.substeps}
+
+    @property
+    def bin_volumes(self) -> np.ndarray:
+        e = self.grid.x_edges
+        ring = math.pi * (e[1:] ** 2 - e[:-1] ** 2) * self.grid.hz
+        return np.repeat(ring[:, None], self.grid.nz, axis=1)
+
+    def fields(self, sums: SplitBottomSums) -> dict[str, np.ndarray]:
+        scale = 1.0 / (sums.injected * self.bin_volumes)
+        return {"spot_density": scale * sums.occupancy,
+                "velocity_r": -scale * sums.flux[..., 0],
+                "velocity_z": -scale * sums.flux[..., 2],
+                "angular_velocity": self.angular_velocity(-scale * sums.flux[..., 1])}
+
+    # --- comparison and analysis -----------------------------------------------------------
+
+    @property
+    def part_length(self) -> float:
+        """L/√n: the size of one part of a spot step."""
+        return self.step / math.sqrt(self.substeps)
+
+    def comparison_mask(self, compare) -> np.ndarray:
+        """Bins with centres ``exclude_bottom`` L above the bottom to ``exclude_top`` L below
+        the surface, and at least ``exclude_boundary`` part lengths (L/√n) from R_b(z): there
+        the drift jumps, and parts that cross it smear the credited displacement over a part
+        length, as at the walls of the closed cells (docs/physics.md §4d)."""
+        g = self.grid
+        z = g.z
+        rows = (z >= compare.exclude_bottom * self.step) & \
+            (z <= self.height - compare.exclude_top * self.step)
+        distance = np.abs(g.x[:, None] - self.boundary_at(z)[None, :])
+        return rows[None, :] & (distance >= compare.exclude_boundary * self.part_length)
+
+    @staticmethod
+    def comparison_region(compare) -> str:
+        return (f"bins with centres {compare.exclude_bottom:g} L above the bottom to "
+                f"{compare.exclude_top:g} L below the free surface and "
+                f"{compare.exclude_boundary:g} L/sqrt(n) from the ring boundary")
+
+    def analysis(self, fields: dict, continuum: dict) -> dict:
+        """R_c(z) and W(z) of erf fits to ω(r) at every bin height of the comparison region
+        (``mcspot.shear_zone``), Monte Carlo (with standard errors) and continuum, over the
+        bins within FIT_HALF_WIDTH L of R_b(z) but outside the boundary zone that ``compare``
+        leaves out; beside R_b(z), the torque-minimisation centre for this filling height and
+        the empirical law (R_s − R_c)/R_s = (H/R_s)^{5/2}."""
+        from .shear_zone import fit_erf_profile
+        from .torque_minimization import band_center
+        g = self.grid
+        rows = np.flatnonzero((g.z >= self.exclude_bottom * self.step)
+                              & (g.z <= self.height - self.exclude_top * self.step))
+        omega = fields["angular_velocity"]
+        out = {"height": [], "ring_boundary": [], "center": [], "center_sem": [], "width": [],
+               "width_sem": [], "continuum_center": [], "continuum_width": []}
+        for iz in rows:
+            rb = float(self.boundary_at(g.z[iz]))
+            # the bins next to R_b, where parts smear the jump, are left out (as in compare)
+            near = (np.abs(g.x - rb) <= FIT_HALF_WIDTH * self.step) & \
+                (np.abs(g.x - rb) >= self.exclude_boundary * self.part_length)
+            try:
+                mc = fit_erf_profile(g.x[near], omega.mean[near, iz], omega.sem[near, iz])
+                # the continuum with the Monte Carlo's weights: ω(r) is not an erf, so the
+                # fitted width depends on the weights
+                cont = fit_erf_profile(g.x[near], continuum["angular_velocity"][near, iz],
+                                       omega.sem[near, iz])
+            except (ValueError, RuntimeError):
+                continue
+            for key, value in (("height", g.z[iz]), ("ring_boundary", rb),
+                               ("center", mc.center), ("center_sem", mc.center_sem),
+                               ("width", mc.width), ("width_sem", mc.width_sem),
+                               ("continuum_center", cont.center),
+                               ("continuum_width", cont.width)):
+                out[key].append(float(value))
+        out = {k: np.asarray(v) for k, v in out.items()}
+        summary = {"split_radius": self.split_radius, "step": self.step,
+                   "fill_height": self.height, "ring_boundary_rule": self.ring_boundary}
+        if self.ring_boundary == "band":
+            _, iterations, change = self._band_centre
+            summary.update(band_iterations=iterations, band_last_change=change)
+        if len(out["height"]):
+            top = int(np.argmax(out["height"]))
+            summary.update(
+                surface_center=out["center"][top], surface_center_sem=out["center_sem"][top],
+                surface_width=out["width"][top], surface_width_sem=out["width_sem"][top],
+                max_center_shift=float(np.max(np.abs(out["center"] - self.split_radius))),
+                max_width=float(np.max(out["width"])))
+        try:
+            summary["torque_center"] = band_center(self.split_radius, self.height)
+        except ValueError:
+            summary["torque_center"] = float("nan")
+        summary["empirical_center"] = self.split_radius * (
+            1.0 - (self.height / self.split_radius) ** 2.5)
+        return {**summary, **{k: v.tolist() for k, v in out.items()}}
