@@ -16,12 +16,17 @@ class ClosedCellSums:
     spots: int
     steps: int
     substeps: int
+    tracers: object = None      # a tracers.TracerRun, where there are tracers
 
     @classmethod
-    def from_kernel(cls, sums: np.ndarray, spots: int, steps: int, substeps: int):
+    def from_kernel(cls, sums: np.ndarray, spots: int, steps: int, substeps: int,
+                    tracers=None):
         """From the kernels' (..., 1 + components) array: occupancy first."""
-        return cls(sums[..., 0], sums[..., 1:], spots, steps, substeps)
+        return cls(sums[..., 0], sums[..., 1:], spots, steps, substeps, tracers)
 
     def counters(self) -> dict[str, int]:
-        return {"spots": self.spots, "spot_steps": self.steps,
-                "walk_parts": self.steps * self.substeps}
+        out = {"spots": self.spots, "spot_steps": self.steps,
+               "walk_parts": self.steps * self.substeps}
+        if self.tracers is not None:
+            out.update(tracers=len(self.tracers.exit_step), tracer_updates=self.tracers.updates)
+        return out

@@ -339,6 +339,9 @@ def cmd_plot(args) -> int:
 def tracer_summary(result, counters: dict) -> str:
     """Tracers discharged, and b_p with the Péclet number d/b_p of the first realization."""
     t = result.tracers
+    if "tracers_discharged" not in counters:        # a closed cell: nothing leaves, no b_p
+        return (f"tracers, all realizations: {counters['tracers']} tracers, "
+                f"{counters['tracer_updates']} tracer updates")
     b, sem = t["b_p"], t["b_p_sem"]
     diffusion = (f"horizontal diffusion length b_p = {b:.4g} ± {sem:.2g} d, Peclet number "
                  f"d/b_p = {1 / b:.3g}" if np.isfinite(b) else

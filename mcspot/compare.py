@@ -107,11 +107,12 @@ def compare(result: ResultFile, significance: float | None = None) -> Comparison
     alpha = cfg.compare.significance if significance is None else significance
     geometry = make_geometry(cfg)
     realizations = int(result.attrs["realizations"])
-    mask = geometry.comparison_mask(cfg.compare) & (result.visits >= cfg.compare.min_visits)
+    visited = result.visits >= cfg.compare.min_visits
     names = [n for n in result.fields if n in result.continuum]
     threshold = alpha / (2 * len(names))
     fields = [compare_field(n, result.fields[n].mean, result.fields[n].sem, realizations,
-                            result.continuum[n], mask, threshold,
+                            result.continuum[n],
+                            geometry.comparison_mask(cfg.compare, n) & visited, threshold,
                             result.nuisance_response.get(n)) for n in names]
     region = f"{geometry.comparison_region(cfg.compare)}, at least {cfg.compare.min_visits} visits"
     return Comparison(fields, alpha, threshold, result.nuisance_name, region,

@@ -49,16 +49,20 @@ COMMON_DEFAULTS: dict[str, dict[str, Any]] = {
     "compare": {"significance": 1e-3, "min_visits": 1000},
     "output": {"path": "", "figure": True, "checkpoint_seconds": 5.0},
 }
+# the cells with grain tracers (silo, couette): the spot's influence and the tracers
+_TRACER_DEFAULTS: dict[str, dict[str, Any]] = {
+    "spot": {"radius": 2.5, "free_volume": 0.15, "influence": "uniform",
+             "packing_fraction": 0.8},
+    "tracers": {"count": 0, "packing_fraction": 0.0, "initial": "lattice",
+                "sample_interval": 100},
+}
 KIND_DEFAULTS: dict[str, dict[str, dict[str, Any]]] = {
     "silo": {
         "geometry": {"kind": "silo", "width": 60.0, "height": 90.0,
                      "orifice_width": 6.0, "orifice_center": 0.0},
         "flow": {"discharge": 1.0},
         "compare": {"exclude_bottom": 5.0, "exclude_top": 4.0},
-        "spot": {"radius": 2.5, "free_volume": 0.15, "influence": "uniform",
-                 "packing_fraction": 0.8},
-        "tracers": {"count": 0, "packing_fraction": 0.0, "initial": "lattice",
-                    "sample_interval": 100},
+        **copy.deepcopy(_TRACER_DEFAULTS),
     },
     "couette": {
         "geometry": {"kind": "couette", "inner_radius": 30.0, "outer_radius": 60.0,
@@ -66,6 +70,7 @@ KIND_DEFAULTS: dict[str, dict[str, dict[str, Any]]] = {
         "material": {"friction_angle": 30.0},
         "couette": {"start": "stationary", "burn_in": 50, "steps": 200, "theta_bins": 1},
         "compare": {"exclude_walls": 1.0},
+        **copy.deepcopy(_TRACER_DEFAULTS),
     },
     "linear_split_bottom": {
         "geometry": {"kind": "linear_split_bottom", "width": 40.0, "height": 30.0,
@@ -131,6 +136,26 @@ _CLOSED_CELL = {
 }
 _CLOSED_CELL_COMPARE = {"exclude_walls": (float, _non_negative,
                                           "a distance >= 0 (in units of L)")}
+_TRACER_SCHEMA = {
+    "spot": {
+        "radius": (float, lambda v: v >= 0.5, "a spot radius R_s >= 0.5 (grain diameters; "
+                   "a spot is at least a grain)"),
+        "free_volume": (float, lambda v: 0 < v <= GRAIN_AREA, f"a free area V_s in (0, "
+                        f"{GRAIN_AREA:.4f}] d^2 (at most one grain, pi d^2/4)"),
+        "influence": (str, lambda v: v in INFLUENCES, "one of "
+                      + ", ".join(map(repr, INFLUENCES))),
+        "packing_fraction": (float, lambda v: 0 < v < 1, "a packing fraction phi_p in (0, 1)"),
+    },
+    "tracers": {
+        "count": (int, _non_negative, "an integer >= 0 (0: none, or set by packing_fraction)"),
+        "packing_fraction": (float, lambda v: 0 <= v < 1, "an area fraction in [0, 1) "
+                             "covered by tracer grains (0: use count)"),
+        "initial": (str, lambda v: v in TRACER_STARTS, "one of "
+                    + ", ".join(map(repr, TRACER_STARTS))),
+        "sample_interval": (int, _positive, "an integer >= 1 (spots injected or walked "
+                            "between trajectory samples)"),
+    },
+}
 KIND_SCHEMA: dict[str, dict[str, dict[str, tuple[type, Any, str]]]] = {
     "silo": {
         "geometry": {
@@ -141,24 +166,7 @@ KIND_SCHEMA: dict[str, dict[str, dict[str, tuple[type, Any, str]]]] = {
             "orifice_center": (float, lambda v: math.isfinite(v), "a finite position"),
         },
         "flow": {"discharge": (float, _positive, "a grain discharge > 0 (grain areas per step)")},
-        "spot": {
-            "radius": (float, lambda v: v >= 0.5, "a spot radius R_s >= 0.5 (grain diameters; "
-                       "a spot is at least a grain)"),
-            "free_volume": (float, lambda v: 0 < v <= GRAIN_AREA, f"a free area V_s in (0, "
-                            f"{GRAIN_AREA:.4f}] d^2 (at most one grain, pi d^2/4)"),
-            "influence": (str, lambda v: v in INFLUENCES, "one of "
-                          + ", ".join(map(repr, INFLUENCES))),
-            "packing_fraction": (float, lambda v: 0 < v < 1, "a packing fraction phi_p in (0, 1)"),
-        },
-        "tracers": {
-            "count": (int, _non_negative, "an integer >= 0 (0: none, or set by packing_fraction)"),
-            "packing_fraction": (float, lambda v: 0 <= v < 1, "an area fraction in [0, 1) "
-                                 "covered by tracer grains (0: use count)"),
-            "initial": (str, lambda v: v in TRACER_STARTS, "one of "
-                        + ", ".join(map(repr, TRACER_STARTS))),
-            "sample_interval": (int, _positive, "an integer >= 1 (spots injected between "
-                                "trajectory samples)"),
-        },
+        **_TRACER_SCHEMA,
         "compare": {
             "exclude_bottom": (float, _non_negative, "a distance >= 0 (in units of L)"),
             "exclude_top": (float, _non_negative, "a distance >= 0 (in units of L)"),
@@ -177,6 +185,7 @@ KIND_SCHEMA: dict[str, dict[str, dict[str, tuple[type, Any, str]]]] = {
         "couette": {**_CLOSED_CELL,
                     "theta_bins": (int, _positive, "an integer >= 1 (azimuthal bins)")},
         "compare": _CLOSED_CELL_COMPARE,
+        **_TRACER_SCHEMA,
     },
     "linear_split_bottom": {
         "geometry": {
@@ -237,10 +246,10 @@ class LinearConfig:
 @dataclass(frozen=True)
 class SpotConfig:
     step: float
-    radius: float | None = None             # silo
-    free_volume: float | None = None        # silo
-    influence: str | None = None            # silo
-    packing_fraction: float | None = None   # silo
+    radius: float | None = None             # silo, couette
+    free_volume: float | None = None        # silo, couette
+    influence: str | None = None            # silo, couette
+    packing_fraction: float | None = None   # silo, couette
 
 
 @dataclass(frozen=True)
@@ -335,7 +344,7 @@ class Config:
     material: MaterialConfig | None = None      # couette
     couette: CouetteConfig | None = None        # couette
     linear: LinearConfig | None = None          # linear_split_bottom
-    tracers: TracersConfig | None = None        # silo
+    tracers: TracersConfig | None = None        # silo, couette
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """The configuration as nested dicts, without the sections and keys its geometry
@@ -445,21 +454,27 @@ def _check_silo(c: Config) -> None:
     if c.walk.substeps != 1:
         raise ConfigError(f"[walk] substeps = {c.walk.substeps}: the silo walk takes whole "
                           f"steps; allowed for kind 'silo': 1")
+    _check_tracers(c, g.width * g.height, f"{g.width:g} x {g.height:g} d silo",
+                   "half the smaller of width and height", min(g.width, g.height) / 2)
+
+
+def _check_tracers(c: Config, area: float, cell: str, limit_words: str, limit: float) -> None:
+    """[tracers] and the spot's influence in a cell of ``area`` (``cell`` in words): the
+    tracers fit at the packing fraction, R_s < ``limit``, the samples fit in memory."""
     t, s = c.tracers, c.spot
     if t.count and t.packing_fraction:
         raise ConfigError(f"[tracers] count = {t.count}, packing_fraction = "
                           f"{_fmt(t.packing_fraction)}: give one of them, the other 0")
-    area = g.width * g.height
     n = t.number(area)
     fit = int(s.packing_fraction * area / GRAIN_AREA)
     if n > fit:
         key = "packing_fraction" if t.packing_fraction else "count"
         raise ConfigError(f"[tracers] {key} = {_fmt(getattr(t, key))}: {n} tracer grains do "
-                          f"not fit; at most {fit} fit in the {g.width:g} x {g.height:g} d "
-                          f"silo at [spot] packing_fraction = {_fmt(s.packing_fraction)}")
-    if s.radius >= min(g.width, g.height) / 2:
-        raise ConfigError(f"[spot] radius = {_fmt(s.radius)}: must be below half the smaller "
-                          f"of width and height ({min(g.width, g.height) / 2:g})")
+                          f"not fit; at most {fit} fit in the {cell} at [spot] "
+                          f"packing_fraction = {_fmt(s.packing_fraction)}")
+    if s.radius >= limit:
+        raise ConfigError(f"[spot] radius = {_fmt(s.radius)}: must be below {limit_words} "
+                          f"({limit:g})")
     samples = c.run.spots // t.sample_interval + 2
     if n and 16 * n * samples > MAX_TRAJECTORY_BYTES:
         raise ConfigError(f"[tracers] sample_interval = {t.sample_interval}: {samples} samples "
@@ -482,6 +497,9 @@ def _check_couette(c: Config) -> None:
     if c.walk.backward_fraction and c.walk.rule != "slipline":
         raise ConfigError(f"[walk] backward_fraction = {_fmt(c.walk.backward_fraction)}: "
                           f"applies to the slip-line rule only; with rule 'seed' it must be 0")
+    _check_tracers(c, math.pi * (g.outer_radius ** 2 - g.inner_radius ** 2),
+                   f"annulus {g.inner_radius:g} < r < {g.outer_radius:g} d",
+                   "half the gap outer_radius - inner_radius", gap / 2)
 
 
 def _check_box(c: Config) -> None:

@@ -22,7 +22,7 @@ from functools import cached_property
 
 import numpy as np
 
-from . import kernels
+from . import kernels, tracers as tr
 from .config import Config
 from .continuum import solve_annulus_zero_radial_flux
 from .cells import ClosedCellSums
@@ -35,13 +35,20 @@ FIELDS = {
     "velocity_r": ("inner-wall speed", "bare grain velocity, radial component"),
     "velocity_theta": ("inner-wall speed", "bare grain velocity, azimuthal component"),
 }
+TRACER_FIELDS = {
+    "tracer_velocity_r": ("inner-wall speed", "tracer velocity, radial component, in the units "
+                          "of velocity_r (so: the bare velocity smoothed by the normalised "
+                          "influence function)"),
+    "tracer_velocity_theta": ("inner-wall speed", "tracer velocity, azimuthal component, in "
+                              "the units of velocity_theta"),
+}
+SMOOTHING_SUBRADII = 16      # radii per bin at which the continuum's smoothed u_θ is averaged
 RULES = {"seed": kernels.SEED_RULE, "slipline": kernels.SLIPLINE_RULE}
 STEP_TABLE_NODES = 16385
 
 
 @dataclass(frozen=True, eq=False)
 class Couette:
-    FIELDS = FIELDS
     NUISANCE = "outer amplitude - 1"
 
     inner_radius: float
@@ -57,6 +64,11 @@ class Couette:
     steps: int
     grid: Grid
     credit_fraction: float = 0.5
+    tracers: tr.TracerSetup | None = None
+
+    @property
+    def FIELDS(self) -> dict:
+        return {**FIELDS, **TRACER_FIELDS} if self.tracers else FIELDS
 
     @classmethod
     def from_config(cls, cfg: Config) -> "Couette":
@@ -67,13 +79,28 @@ class Couette:
         return cls(g.inner_radius, g.outer_radius, g.rotation,
                    math.radians(cfg.material.friction_angle), cfg.spot.step, cfg.walk.rule,
                    cfg.walk.backward_fraction, cfg.walk.substeps, c.start, c.burn_in, c.steps,
-                   grid)
+                   grid, tracers=cls._tracer_setup(cfg))
+
+    @staticmethod
+    def _tracer_setup(cfg: Config) -> tr.TracerSetup | None:
+        g, sp = cfg.geometry, cfg.spot
+        n = cfg.tracers.number(math.pi * (g.outer_radius ** 2 - g.inner_radius ** 2))
+        if not n:
+            return None
+        return tr.TracerSetup(tr.Influence(sp.influence, sp.radius, sp.free_volume,
+                                           sp.packing_fraction),
+                              n, cfg.tracers.initial, cfg.tracers.sample_interval)
 
     def describe(self) -> str:
         parts = f", {self.substeps} sub-steps" if self.substeps > 1 else ""
-        return (f"couette R_i = {self.inner_radius:g}, R_o = {self.outer_radius:g} d, "
+        text = (f"couette R_i = {self.inner_radius:g}, R_o = {self.outer_radius:g} d, "
                 f"phi = {math.degrees(self.friction_angle):g} deg, L = {self.step:g} d, "
                 f"{self.rule} rule{parts}")
+        t = self.tracers
+        if t:
+            text += (f"; {t.count} tracers ({t.initial}), {t.influence.kind} influence, "
+                     f"R_s = {t.influence.radius:g} d, V_s = {t.influence.free_volume:g} d^2")
+        return text
 
     @property
     def area(self) -> float:
@@ -146,11 +173,36 @@ class Couette:
         x, y = self.initial_positions(rng, n_spots)
         sums = np.zeros((*self.grid.shape, 3))
         table, r0, dr = self.step_table
-        steps = kernels.walk_annulus(
+        state, cells, influence, tsums, samples, interval = self._tracer_state(rng, n_spots)
+        steps, updates = kernels.walk_annulus(
             rng, RULES[self.rule], x, y, self.burn_in, self.steps, self.substeps, self.step,
             self.backward, self.inner_radius, self.outer_radius, table, r0, dr,
-            self.credit_fraction, self.grid.x_lo, self.grid.hx, self.grid.hz, sums)
-        return ClosedCellSums.from_kernel(sums, n_spots, steps, self.substeps)
+            self.credit_fraction, self.grid.x_lo, self.grid.hx, self.grid.hz, sums,
+            state, cells, influence, tsums, samples, interval)
+        run = tr.TracerRun(samples, state[2], tsums, updates) if self.tracers else None
+        return ClosedCellSums.from_kernel(sums, n_spots, steps, self.substeps, run)
+
+    def _tracer_state(self, rng, n_spots):
+        """The kernel's tracer arguments: empty arrays when there are no tracers."""
+        t = self.tracers
+        if not t:
+            none = np.empty(0)
+            index = np.empty(0, dtype=np.int64)
+            return ((none, none, index, index),
+                    (np.full(1, -1, dtype=np.int64), index, index, index, 0.0, 0.0, 1.0, 1, 1),
+                    (0, 1.0, 0.0, 1.0), np.zeros((1, 1, 2)), np.empty((0, 0, 2)), 1)
+        tx, ty = tr.initial_positions_annulus(rng, t.count, t.initial, self.inner_radius,
+                                              self.outer_radius)
+        exit_step = np.full(t.count, -1, dtype=np.int64)
+        ro = self.outer_radius
+        x0, y0, h, ncx, ncy = tr.cell_list(-ro, ro, -ro, ro, t.influence.radius)
+        head = np.empty(ncx * ncy, dtype=np.int64)
+        nxt, prv, cell = (np.empty(t.count, dtype=np.int64) for _ in range(3))
+        kernels.build_cells(tx, ty, exit_step, x0, y0, h, ncx, ncy, head, nxt, prv, cell)
+        samples = np.full((-(-n_spots // t.sample_interval) + 1, t.count, 2), np.nan)
+        return ((tx, ty, exit_step, np.empty(t.count, dtype=np.int64)),
+                (head, nxt, prv, cell, x0, y0, h, ncx, ncy), t.influence.kernel_args(),
+                np.zeros((*self.grid.shape, 2)), samples, t.sample_interval)
 
     @staticmethod
     def counters(sums: ClosedCellSums) -> dict[str, int]:
@@ -159,9 +211,43 @@ class Couette:
     def fields(self, sums: ClosedCellSums) -> dict[str, np.ndarray]:
         scale = self.area / (sums.steps * self.grid.bin_areas)
         velocity = -scale / self.wall_speed
-        return {"spot_density": scale * sums.occupancy,
-                "velocity_r": velocity * sums.flux[..., 0],
-                "velocity_theta": velocity * sums.flux[..., 1]}
+        out = {"spot_density": scale * sums.occupancy,
+               "velocity_r": velocity * sums.flux[..., 0],
+               "velocity_theta": velocity * sums.flux[..., 1]}
+        if sums.tracers is not None:
+            # as in the silo: Σ Δp over a bin's mean number of tracers, times φ_p / V_s,
+            # is ŵ * velocity in velocity's units (0 in a bin no tracer visited)
+            inf = self.tracers.influence
+            count = self.tracer_counts(sums.tracers.samples)
+            factor = np.divide(self.area * inf.packing_fraction
+                               / (sums.steps * inf.free_volume * self.wall_speed), count,
+                               out=np.zeros_like(count), where=count > 0)
+            out["tracer_velocity_r"] = factor * sums.tracers.flux[..., 0]
+            out["tracer_velocity_theta"] = factor * sums.tracers.flux[..., 1]
+        return out
+
+    def tracer_counts(self, samples: np.ndarray) -> np.ndarray:
+        """Tracers per (r, θ) bin, averaged over the samples but the last."""
+        g = self.grid
+        inside = samples[:-1] if len(samples) > 1 else samples
+        x, y = inside[..., 0].ravel(), inside[..., 1].ravel()
+        theta = np.mod(np.arctan2(y, x), 2 * math.pi)
+        counts, _, _ = np.histogram2d(np.hypot(x, y), theta, bins=(g.x_edges, g.z_edges))
+        return counts / len(inside)
+
+    def tracer_summary(self, run: tr.TracerRun) -> dict:
+        """What the result file keeps of the first realization's tracers: trajectories
+        (x, y), sampled every ``sample_interval`` spots walked; no dispersion (b_p is the
+        silo's, from its mirror pairs)."""
+        t = self.tracers
+        step = np.arange(run.samples.shape[0], dtype=np.int64) * t.sample_interval
+        ro = self.outer_radius
+        return {"samples": run.samples, "exit_step": run.exit_step, "step": step,
+                "time": step * (self.steps / self.area), "edges": [2 * ro, 2 * ro],
+                "origin": [-ro, -ro], "step_unit": "spots walked",
+                "time_unit": "spot steps per unit area (recorded steps / cell area)",
+                "value_description": "(x, y) per sample and tracer", "dispersion": None, "b_p": float("nan"),
+                "b_p_sem": float("nan"), "fit_fall": float("nan")}
 
     def continuum(self, refine: int = 0) -> tuple[dict[str, np.ndarray], int]:
         sol, factor, wall_speed = self._radial
@@ -172,27 +258,48 @@ class Couette:
                 / r.reshape(self.grid.nx, factor).sum(axis=1)
             return np.repeat(per_bin[:, None], self.grid.nz, axis=1)
 
-        return {"spot_density": bin_average(sol.density),
-                "velocity_r": np.zeros(self.grid.shape),
-                "velocity_theta": bin_average(-sol.flux_theta / wall_speed)}, factor
+        out = {"spot_density": bin_average(sol.density),
+               "velocity_r": np.zeros(self.grid.shape),
+               "velocity_theta": bin_average(-sol.flux_theta / wall_speed)}
+        if self.tracers:
+            out["tracer_velocity_r"] = np.zeros(self.grid.shape)
+            out["tracer_velocity_theta"] = self._smoothed_velocity_theta
+        return out, factor
+
+    @cached_property
+    def _smoothed_velocity_theta(self) -> np.ndarray:
+        """ŵ * u_θ of the continuum, averaged (weight r) over each bin at
+        ``SMOOTHING_SUBRADII`` sub-bin centres."""
+        sol, _, wall_speed = self._radial
+        g, n = self.grid, SMOOTHING_SUBRADII
+        radii = g.x_lo + (np.arange(g.nx * n) + 0.5) * (g.hx / n)
+        smooth = tr.smooth_azimuthal(self.tracers.influence, radii, sol.r,
+                                     -sol.flux_theta / wall_speed, self.inner_radius,
+                                     self.outer_radius)
+        per_bin = (smooth * radii).reshape(g.nx, n).sum(axis=1) / radii.reshape(g.nx, n).sum(axis=1)
+        return np.repeat(per_bin[:, None], g.nz, axis=1)
 
     def nuisance_response(self, refine: int = 0) -> dict[str, np.ndarray]:
         """The wall layer, a few (sub-)steps thick, is not resolved by the continuum limit:
         it fixes only the amplitude A of the outer solution (docs/physics.md §5). The
         response of each field to A − 1 is the field itself."""
         fields, _ = self.continuum(refine)
-        return {name: fields[name] for name in ("spot_density", "velocity_theta")}
+        names = ("spot_density", "velocity_theta", "tracer_velocity_theta")
+        return {name: fields[name] for name in names if name in fields}
 
-    def comparison_mask(self, compare) -> np.ndarray:
-        """Bins whose centres lie at least ``exclude_walls`` L from both walls."""
+    def comparison_mask(self, compare, field: str = "") -> np.ndarray:
+        """Bins whose centres lie at least ``exclude_walls`` L from both walls; for the
+        tracer fields R_s further, since they smooth the bare fields' wall layers by R_s."""
         margin = compare.exclude_walls * self.step
+        if field.startswith("tracer_") and self.tracers:
+            margin += self.tracers.influence.radius
         r = self.grid.x
         keep = (r >= self.inner_radius + margin) & (r <= self.outer_radius - margin)
         return np.broadcast_to(keep[:, None], self.grid.shape)
 
-    @staticmethod
-    def comparison_region(compare) -> str:
-        return f"bins with centres at least {compare.exclude_walls:g} L from both walls"
+    def comparison_region(self, compare) -> str:
+        extra = " (tracer fields: R_s more)" if self.tracers else ""
+        return f"bins with centres at least {compare.exclude_walls:g} L from both walls{extra}"
 
     def analysis(self, fields: dict, continuum: dict) -> dict:
         """Exponential decay length of u_θ over R_i + L ≤ r ≤ R_i + 3L (issue 3 item 7),

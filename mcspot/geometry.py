@@ -11,7 +11,8 @@ A geometry is built from a ``Config`` (``from_config``) and offers:
 - ``continuum(refine)``: (continuum fields on ``grid``, refinement used);
 - ``NUISANCE`` and ``nuisance_response(refine)``: the name of the one constant the continuum
   limit leaves open (docs/physics.md §5) and field → ∂field/∂(that constant);
-- ``comparison_mask(compare)``: bins that ``compare`` uses, given the [compare] config,
+- ``comparison_mask(compare, field)``: bins that ``compare`` uses for ``field`` ("": any),
+  given the [compare] config,
   and ``comparison_region(compare)``: those bins in words;
 - ``analysis(fields, continuum)``: geometry-specific numbers for ``compare`` and ``info``
   (e.g. the Couette decay length), a JSON-ready dict.

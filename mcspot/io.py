@@ -197,16 +197,19 @@ def _write_h5md(f, t: dict) -> None:
     _dataset(box, "origin", np.asarray(t["origin"], dtype=float))
     pos = p.create_group("position")
     step = _dataset(pos, "step", np.asarray(t["step"], dtype=np.int64))
-    step.attrs["unit"] = "spots injected"
+    step.attrs["unit"] = t.get("step_unit", "spots injected")
     time = _dataset(pos, "time", np.asarray(t["time"], dtype=float))
-    time.attrs["unit"] = "spot step"
+    time.attrs["unit"] = t.get("time_unit", "spot step")
     value = _dataset(pos, "value", t["samples"])
     value.attrs["unit"] = "d"
-    value.attrs["description"] = "(x, z) per sample and tracer; NaN once discharged"
+    value.attrs["description"] = t.get("value_description",
+                                       "(x, z) per sample and tracer; NaN once discharged")
     _dataset(p, "id", np.arange(t["samples"].shape[1], dtype=np.int64))
     d = _dataset(p, "discharge_step", t["exit_step"])
     d.attrs["description"] = ("global spot step at which each tracer left through the orifice; "
                               "-1: still inside at the end")
+    if t["dispersion"] is None:
+        return
     o = f.create_group("observables/tracer_dispersion")
     for key in ("fall", "value", "sem", "count"):
         _dataset(o, key, t["dispersion"][key])
@@ -222,13 +225,16 @@ def _read_h5md(f) -> dict | None:
     if "particles/tracers" not in f:
         return None
     p = f["particles/tracers"]
-    o = f["observables/tracer_dispersion"]
-    return {"samples": p["position/value"][()], "step": p["position/step"][()],
-            "time": p["position/time"][()], "exit_step": p["discharge_step"][()],
-            "edges": p["box/edges"][()], "origin": p["box/origin"][()],
-            "dispersion": {key: o[key][()] for key in ("fall", "value", "sem", "count")},
-            "b_p": float(o.attrs["b_p"]), "b_p_sem": float(o.attrs["b_p_sem"]),
-            "fit_fall": float(o.attrs["fit_fall"])}
+    out = {"samples": p["position/value"][()], "step": p["position/step"][()],
+           "time": p["position/time"][()], "exit_step": p["discharge_step"][()],
+           "edges": p["box/edges"][()], "origin": p["box/origin"][()], "dispersion": None,
+           "b_p": float("nan"), "b_p_sem": float("nan"), "fit_fall": float("nan")}
+    if "observables/tracer_dispersion" in f:
+        o = f["observables/tracer_dispersion"]
+        out.update(dispersion={key: o[key][()] for key in ("fall", "value", "sem", "count")},
+                   b_p=float(o.attrs["b_p"]), b_p_sem=float(o.attrs["b_p_sem"]),
+                   fit_fall=float(o.attrs["fit_fall"]))
+    return out
 
 
 def remove_quietly(path):

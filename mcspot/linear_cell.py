@@ -146,7 +146,7 @@ class LinearSplitBottom:
                 "velocity_y": -scale * sums.flux[..., 1],
                 "velocity_z": -scale * sums.flux[..., 2]}
 
-    def comparison_mask(self, compare) -> np.ndarray:
+    def comparison_mask(self, compare, field: str = "") -> np.ndarray:
         """Bins whose centres lie at least ``exclude_walls`` L from the surface, where the
         density sits (the wall layer the continuum does not resolve)."""
         keep = self.grid.z <= self.height - compare.exclude_walls * self.step

@@ -230,7 +230,7 @@ def plot(result: ResultFile, path) -> list[str]:
     (``tracer_figure_paths``). Returns the paths written."""
     PLOTTERS[result.config.geometry.kind](result, path)
     written = [os.fspath(path)]
-    if result.tracers is not None:
+    if result.tracers is not None and result.config.geometry.kind == "silo":
         layers, trajectories = tracer_figure_paths(path)
         plot_layers(result, layers)
         plot_trajectories(result, trajectories)

@@ -20,6 +20,7 @@ from .config import Config
 from .continuum import (automatic_refinement, kinematic_velocity_z, segment_overlap,
                         solve_box_fokker_planck)
 from .grid import Grid
+from .tracers import TracerRun, TracerSetup
 
 FIELDS = {
     "spot_density": ("1/d^2", "spots per unit area, spots injected at the discharge rate"),
@@ -31,26 +32,6 @@ TRACER_FIELDS = {
                           "(so: velocity_x smoothed by the normalised influence function)"),
     "tracer_velocity_z": ("d/step", "tracer velocity, z component, in the units of velocity_z"),
 }
-
-
-@dataclass(frozen=True)
-class TracerSetup:
-    """The tracers of a silo run (``[spot]`` influence and ``[tracers]``)."""
-    influence: tr.Influence
-    count: int
-    initial: str
-    sample_interval: int
-
-
-@dataclass(frozen=True)
-class TracerRun:
-    """What one realization's tracers did: positions sampled every ``sample_interval``
-    spots (NaN once discharged), the exit step of each (−1: still inside), and the
-    displacement sums per bin (of the position before each move)."""
-    samples: np.ndarray
-    exit_step: np.ndarray
-    flux: np.ndarray
-    updates: int
 
 
 @dataclass(frozen=True)
@@ -152,7 +133,7 @@ class Silo:
         tx, tz = tr.initial_positions(rng, t.count, t.initial, self.x_left, self.x_right,
                                       self.height)
         exit_step = np.full(t.count, -1, dtype=np.int64)
-        x0, z0, h, ncx, ncz = tr.cell_list(self.x_left, self.x_right, self.height,
+        x0, z0, h, ncx, ncz = tr.cell_list(self.x_left, self.x_right, 0.0, self.height,
                                            t.influence.radius)
         head = np.empty(ncx * ncz, dtype=np.int64)
         nxt, prv, cell = (np.empty(t.count, dtype=np.int64) for _ in range(3))
@@ -258,7 +239,7 @@ class Silo:
         return kinematic_velocity_z(x, z, self.orifice_lo, self.orifice_hi, self.step / 2.0,
                                     self.discharge, self.x_left, self.x_right)
 
-    def comparison_mask(self, compare) -> np.ndarray:
+    def comparison_mask(self, compare, field: str = "") -> np.ndarray:
         """Bins whose centres lie at least ``exclude_bottom`` L above the bottom and
         ``exclude_top`` L below the absorbing free surface (``compare``: the [compare] config)."""
         z = self.grid.z

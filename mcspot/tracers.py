@@ -70,11 +70,58 @@ class Influence:
         return w.reshape(2 * nx + 1, oversample, 2 * nz + 1, oversample).sum(axis=(1, 3))
 
 
+@dataclass(frozen=True)
+class TracerSetup:
+    """The tracers of a run (``[spot]`` influence and ``[tracers]``)."""
+    influence: Influence
+    count: int
+    initial: str
+    sample_interval: int
+
+
+@dataclass(frozen=True)
+class TracerRun:
+    """What one realization's tracers did: positions sampled every ``sample_interval``
+    spots (NaN once discharged), the exit step of each (−1: still inside), and the
+    displacement sums per bin (of the position before each move)."""
+    samples: np.ndarray
+    exit_step: np.ndarray
+    flux: np.ndarray
+    updates: int
+
+
 def smooth(values: np.ndarray, stencil: np.ndarray) -> np.ndarray:
     """Cell values convolved with a cell stencil; zero outside the cells (no spots credit
     there, since credit points are folded inside)."""
     from scipy.signal import fftconvolve
     return fftconvolve(values, stencil, mode="same")
+
+
+def smooth_azimuthal(influence: Influence, radii: np.ndarray, profile_r: np.ndarray,
+                     profile_u: np.ndarray, r_in: float, r_out: float, nodes: int = 128,
+                     angles: int = 256) -> np.ndarray:
+    """The θ̂ component at each of ``radii`` of ŵ * (u_θ(r) θ̂), u_θ given on ``profile_r``
+    (linear interpolation), zero outside r_in < r < r_out (no credit point lies there).
+
+    At p = (r, 0), θ̂(p) = ŷ and θ̂(q)·ŷ = q_x/|q|; the radial component vanishes by the
+    mirror symmetry y → −y. Quadrature over the disk |q − p| < R_s: Gauss-Legendre in the
+    distance, the periodic trapezoid rule in the angle."""
+    g, gw = np.polynomial.legendre.leggauss(nodes)
+    s = 0.5 * influence.radius * (g + 1.0)
+    a = 2.0 * np.pi * (np.arange(angles) + 0.5) / angles
+    weight = (influence(s * s) * influence.packing_fraction / influence.free_volume
+              * s * 0.5 * influence.radius * gw * (2.0 * np.pi / angles))
+    sx = (s[:, None] * np.cos(a)[None, :]).ravel()
+    sy = (s[:, None] * np.sin(a)[None, :]).ravel()
+    weight = np.repeat(weight, angles)
+    out = np.empty(len(radii))
+    for k, r in enumerate(radii):
+        qx = r + sx
+        q = np.hypot(qx, sy)
+        inside = (q > r_in) & (q < r_out)
+        u = np.interp(q, profile_r, profile_u)
+        out[k] = np.sum(weight * inside * u * qx / q)
+    return out
 
 
 def initial_positions(rng: np.random.Generator, n: int, start: str, x_left: float,
@@ -90,13 +137,38 @@ def initial_positions(rng: np.random.Generator, n: int, start: str, x_left: floa
     return x_left + (k % nx + 0.5) * width / nx, (k // nx + 0.5) * height / nz
 
 
-def cell_list(x_left: float, x_right: float, height: float, radius: float,
+def initial_positions_annulus(rng: np.random.Generator, n: int, start: str, r_in: float,
+                              r_out: float) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` tracers in the annulus r_in < r < r_out: uniform at random, or the points of a
+    square lattice (cell centres, spacing about √(area/n), shrunk until at least n fall
+    inside) with the surplus dropped at evenly spaced places of the row-by-row order."""
+    if start == "random":
+        r = np.sqrt(r_in ** 2 + rng.random(n) * (r_out ** 2 - r_in ** 2))
+        theta = 2.0 * np.pi * rng.random(n)
+        return r * np.cos(theta), r * np.sin(theta)
+    h = np.sqrt(np.pi * (r_out ** 2 - r_in ** 2) / n)
+    while True:
+        m = int(np.ceil(r_out / h))
+        c = (np.arange(-m, m) + 0.5) * h
+        x, y = (a.ravel() for a in np.meshgrid(c, c, indexing="ij"))
+        r2 = x * x + y * y
+        inside = (r2 > r_in ** 2) & (r2 < r_out ** 2)
+        if inside.sum() >= n:
+            break
+        h *= 0.999
+    x, y = x[inside], y[inside]
+    keep = np.round(np.linspace(0, len(x) - 1, n)).astype(np.int64)
+    return x[keep].copy(), y[keep].copy()
+
+
+def cell_list(x_lo: float, x_hi: float, z_lo: float, z_hi: float, radius: float,
               per_radius: int = CELLS_PER_RADIUS):
-    """Cells of the neighbour search: (x0, z0, h, ncx, ncz), with h >= R_s / per_radius."""
-    ncx = max(1, int((x_right - x_left) * per_radius // radius))
-    ncz = max(1, int(height * per_radius // radius))
-    h = max((x_right - x_left) / ncx, height / ncz)
-    return x_left, 0.0, h, ncx, ncz
+    """Cells of the neighbour search over [x_lo, x_hi] × [z_lo, z_hi]: (x0, z0, h, ncx,
+    ncz), with h >= R_s / per_radius."""
+    ncx = max(1, int((x_hi - x_lo) * per_radius // radius))
+    ncz = max(1, int((z_hi - z_lo) * per_radius // radius))
+    h = max((x_hi - x_lo) / ncx, (z_hi - z_lo) / ncz)
+    return x_lo, z_lo, h, ncx, ncz
 
 
 def mirror_pairs(x0: np.ndarray, z0: np.ndarray, x_centre: float, min_distance: float):

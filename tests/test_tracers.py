@@ -28,7 +28,7 @@ def _lattice_state(h, width=40.0, height=40.0, radius=2.5):
     tx, tz = (a.ravel().copy() for a in np.meshgrid(xs, zs, indexing="ij"))
     n = len(tx)
     exit_step = np.full(n, -1, dtype=np.int64)
-    x0, z0, ch, ncx, ncz = cell_list(-width / 2, width / 2, height, radius)
+    x0, z0, ch, ncx, ncz = cell_list(-width / 2, width / 2, 0.0, height, radius)
     head = np.empty(ncx * ncz, dtype=np.int64)
     nxt, prv, cell = (np.empty(n, dtype=np.int64) for _ in range(3))
     kernels.build_cells(tx, tz, exit_step, x0, z0, ch, ncx, ncz, head, nxt, prv, cell)

@@ -80,6 +80,39 @@ def build_cells(tx, tz, exit_step, x0, z0, h, ncx, ncz, head, nxt, prv, cell):
 
 
 @kernel
+def gather(mx, mz, radius, tx, tz, head, nxt, x0, z0, inv_h, ncx, ncz, near):
+    """Indices of the tracers within ``radius`` of (mx, mz) into ``near``; returns how many.
+
+    All are gathered before any moves: a tracer moved into a cell not yet visited must not
+    move twice."""
+    ci = bin_index(mx, x0, inv_h, ncx)
+    cj = bin_index(mz, z0, inv_h, ncz)
+    reach = int(np.ceil(radius * inv_h))
+    radius2 = radius * radius
+    found = 0
+    for a in range(max(ci - reach, 0), min(ci + reach + 1, ncx)):
+        for b in range(max(cj - reach, 0), min(cj + reach + 1, ncz)):
+            i = head[a * ncz + b]
+            while i >= 0:
+                rx = tx[i] - mx
+                rz = tz[i] - mz
+                if rx * rx + rz * rz < radius2:
+                    near[found] = i
+                    found += 1
+                i = nxt[i]
+    return found
+
+
+@kernel
+def relink(i, x, z, head, nxt, prv, cell, x0, z0, inv_h, ncx, ncz):
+    """Tracer ``i`` now at (x, z): into its new cell's list if it changed cell."""
+    c = cell_index(x, z, x0, z0, inv_h, ncx, ncz)
+    if c != cell[i]:
+        unlink(i, head, nxt, prv, cell)
+        link(i, c, head, nxt, prv, cell)
+
+
+@kernel
 def move_tracers(mx, mz, dx, dz, kind, radius, w0, inv_two_sigma2,
                  tx, tz, exit_step, head, nxt, prv, cell, x0, z0, h, ncx, ncz, near,
                  x_left, x_right, z_bottom, z_top, exit_lo, exit_hi, step_index,
@@ -93,22 +126,8 @@ def move_tracers(mx, mz, dx, dz, kind, radius, w0, inv_two_sigma2,
     position before the move. Returns the number of tracers moved.
     """
     inv_h = 1.0 / h
-    ci = bin_index(mx, x0, inv_h, ncx)
-    cj = bin_index(mz, z0, inv_h, ncz)
-    reach = int(np.ceil(radius * inv_h))
     radius2 = radius * radius
-    found = 0
-    # gather first: a tracer moved into a cell not yet visited must not move twice
-    for a in range(max(ci - reach, 0), min(ci + reach + 1, ncx)):
-        for b in range(max(cj - reach, 0), min(cj + reach + 1, ncz)):
-            i = head[a * ncz + b]
-            while i >= 0:
-                rx = tx[i] - mx
-                rz = tz[i] - mz
-                if rx * rx + rz * rz < radius2:
-                    near[found] = i
-                    found += 1
-                i = nxt[i]
+    found = gather(mx, mz, radius, tx, tz, head, nxt, x0, z0, inv_h, ncx, ncz, near)
     for k in range(found):
         i = near[k]
         rx = tx[i] - mx
@@ -134,10 +153,64 @@ def move_tracers(mx, mz, dx, dz, kind, radius, w0, inv_two_sigma2,
             z = 2.0 * z_top - z
         tx[i] = x
         tz[i] = z
-        c = cell_index(x, z, x0, z0, inv_h, ncx, ncz)
-        if c != cell[i]:
-            unlink(i, head, nxt, prv, cell)
-            link(i, c, head, nxt, prv, cell)
+        relink(i, x, z, head, nxt, prv, cell, x0, z0, inv_h, ncx, ncz)
+    return found
+
+
+@kernel
+def polar_bin(x, y, r, bins_r0, inv_hr, nr, htheta, nt):
+    """(radial, azimuthal) bin of the point (x, y) at radius r: radial bins from
+    ``bins_r0`` of width 1/inv_hr, ``nt`` azimuthal bins of ``htheta`` from θ = 0."""
+    ir = min(max(int((r - bins_r0) * inv_hr), 0), nr - 1)
+    it = 0
+    if nt > 1:
+        theta = np.arctan2(y, x)
+        if theta < 0.0:
+            theta += 2.0 * np.pi
+        it = min(int(theta / htheta), nt - 1)
+    return ir, it
+
+
+@kernel
+def move_tracers_annulus(mx, my, dx, dy, kind, radius, w0, inv_two_sigma2,
+                         tx, ty, head, nxt, prv, cell, x0, y0, h, ncx, ncy, near,
+                         r_in, r_out, tsums, bins_r0, inv_hr, htheta):
+    """Move the tracers near credit point (mx, my) by −w ΔR for the step ΔR = (dx, dy)
+    (Cartesian), inside the annulus r_in < r < r_out (radial reflection, r → 2R − r).
+    ``tsums[ir, itheta]`` accumulates the displacements' (r̂, θ̂) components, in the bin and
+    frame of the tracer's position before the move. Returns the number of tracers moved."""
+    inv_h = 1.0 / h
+    radius2 = radius * radius
+    found = gather(mx, my, radius, tx, ty, head, nxt, x0, y0, inv_h, ncx, ncy, near)
+    nr = tsums.shape[0]
+    nt = tsums.shape[1]
+    for k in range(found):
+        i = near[k]
+        x = tx[i]
+        y = ty[i]
+        rx = x - mx
+        ry = y - my
+        w = influence(kind, rx * rx + ry * ry, radius2, w0, inv_two_sigma2)
+        r = np.sqrt(x * x + y * y)
+        ux = x / r
+        uy = y / r
+        ir, it = polar_bin(x, y, r, bins_r0, inv_hr, nr, htheta, nt)
+        px = -w * dx
+        py = -w * dy
+        tsums[ir, it, 0] += px * ux + py * uy
+        tsums[ir, it, 1] += py * ux - px * uy
+        x += px
+        y += py
+        e = np.sqrt(x * x + y * y)
+        if e > r_out:
+            x *= (2.0 * r_out - e) / e
+            y *= (2.0 * r_out - e) / e
+        elif e < r_in:
+            x *= (2.0 * r_in - e) / e
+            y *= (2.0 * r_in - e) / e
+        tx[i] = x
+        ty[i] = y
+        relink(i, x, y, head, nxt, prv, cell, x0, y0, inv_h, ncx, ncy)
     return found
 
 

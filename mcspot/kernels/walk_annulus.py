@@ -13,6 +13,7 @@ same way, with the radial component flipped.
 import numpy as np
 
 from .jit import kernel
+from .tracers import move_tracers_annulus, polar_bin, record_sample
 from .steps import (mcp_drift_direction, seed_rule_moments, seed_rule_step, slipline_choice,
                     slipline_moments_from_choice, slipline_step_from_choice, slipline_substep)
 
@@ -56,13 +57,20 @@ def reflect_radially(r, r_in, r_out):
 @kernel
 def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, backward,
                  r_in, r_out, table, table_r0, table_dr, credit_fraction,
-                 bins_r0, bins_hr, bins_htheta, sums):
+                 bins_r0, bins_hr, bins_htheta, sums,
+                 tracers, cells, influence, tsums, samples, sample_interval):
     """Walk each spot from (x_start[k], y_start[k]) for ``burn_in`` unrecorded and ``steps``
     recorded spot steps. ``sums[ir, itheta]`` accumulates (occupancy, ΔR_r, ΔR_θ).
-    Returns the number of recorded spot steps."""
+
+    Tracers (none when ``tracers[0]`` is empty) move at every recorded part, by its
+    credited displacement at its folded credit point: ``tracers`` = (tx, ty, exit_step,
+    near), ``cells`` = (head, nxt, prv, cell, x0, y0, h, ncx, ncy), ``influence`` = (kind,
+    radius, w0, 1/2σ²); their (r̂, θ̂) displacements go to ``tsums``, their positions to
+    ``samples[k]`` before spot k·``sample_interval`` and after the last spot.
+
+    Returns (recorded spot steps, tracer updates)."""
     nr = sums.shape[0]
     nt = sums.shape[1]
-    two_pi = 2.0 * np.pi
     inv_n = 1.0 / substeps
     inv_root = 1.0 / np.sqrt(substeps)
     inv_dr = 1.0 / table_dr
@@ -72,7 +80,15 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
     length, back = slipline_substep(step, backward, substeps)
     start_recording = burn_in * substeps
     total = (burn_in + steps) * substeps
-    for k in range(x_start.shape[0]):
+    tx, ty, exit_step, near = tracers
+    head, nxt, prv, cell, cx0, cy0, ch, ncx, ncy = cells
+    kind, radius, w0, inv_two_sigma2 = influence
+    has_tracers = tx.shape[0] > 0
+    updates = 0
+    n_spots = x_start.shape[0]
+    for k in range(n_spots):
+        if has_tracers and k % sample_interval == 0:
+            record_sample(samples, k // sample_interval, tx, ty, exit_step)
         x = x_start[k]
         y = y_start[k]
         for t in range(total):
@@ -98,16 +114,18 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
                 folded, parity = reflect_radially(rc, r_in, r_out)
                 ux = cx / rc
                 uy = cy / rc
-                ir = min(max(int((folded - bins_r0) * inv_hr), 0), nr - 1)
-                it = 0
-                if nt > 1:
-                    theta = np.arctan2(cy, cx)
-                    if theta < 0.0:
-                        theta += two_pi
-                    it = min(int(theta / bins_htheta), nt - 1)
+                ir, it = polar_bin(cx, cy, folded, bins_r0, inv_hr, nr, bins_htheta, nt)
+                d_r = parity * (dx * ux + dy * uy)
+                d_t = dy * ux - dx * uy
                 sums[ir, it, 0] += inv_n
-                sums[ir, it, 1] += parity * (dx * ux + dy * uy)
-                sums[ir, it, 2] += dy * ux - dx * uy
+                sums[ir, it, 1] += d_r
+                sums[ir, it, 2] += d_t
+                if has_tracers:
+                    updates += move_tracers_annulus(
+                        folded * ux, folded * uy, d_r * ux - d_t * uy, d_r * uy + d_t * ux,
+                        kind, radius, w0, inv_two_sigma2, tx, ty, head, nxt, prv, cell,
+                        cx0, cy0, ch, ncx, ncy, near, r_in, r_out, tsums, bins_r0, inv_hr,
+                        bins_htheta)
             x += dx
             y += dy
             e2 = x * x + y * y
@@ -116,7 +134,10 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
                 folded, _ = reflect_radially(re, r_in, r_out)
                 x *= folded / re
                 y *= folded / re
-    return x_start.shape[0] * steps
+    if has_tracers:
+        record_sample(samples, (n_spots + sample_interval - 1) // sample_interval, tx, ty,
+                      exit_step)
+    return n_spots * steps, updates
 
 
 @kernel

@@ -1,0 +1,164 @@
+"""Grain tracers in the closed Couette cell: no radial drift away from the walls (with a
+power check), the azimuthal tracer velocity against the smoothed bare u_θ, tracers kept
+inside, exact displacement bookkeeping, determinism and the H5MD layout."""
+import h5py
+import numpy as np
+import pytest
+
+from mcspot import config, kernels
+from mcspot.compare import compare
+from mcspot.ensemble import run_realization
+from mcspot.geometry import make_geometry
+from mcspot.io import read_result
+from mcspot.run import run
+from mcspot.tracers import Influence, cell_list, initial_positions_annulus
+
+COUETTE = ["geometry.kind=couette", "grid.spacing=1", "couette.burn_in=10", "couette.steps=100",
+           "walk.substeps=4", "tracers.initial=random", "run.workers=1", "run.seed=11",
+           "compare.min_visits=200"]
+
+
+def _cfg(*extra):
+    return config.load(assignments=COUETTE + list(extra))
+
+
+def _aggregate(fields, name, rows):
+    """One realization's field averaged over the bins ``rows`` (all θ)."""
+    return float(fields[name][rows].mean())
+
+
+def test_tracer_radial_drift_is_zero_away_from_walls_and_the_test_has_power():
+    """In the closed cell no grain crosses a circle on average, and the tracer radial
+    velocity ŵ * u_r vanishes where ŵ does not reach the bare field's wall layers. Per
+    realization the tracer u_r is averaged over the bins at least L + R_s from both walls
+    (and visited); the mean over realizations is zero to its standard error (|z| < 4).
+    Power: the same statistic for u_θ is large and agrees with the smoothed continuum, and
+    the same statistic over the bins next to the inner wall, where ŵ reaches the wall
+    layer of the credited u_r, detects that layer's drift."""
+    cfg = _cfg("tracers.count=3000", "run.spots=300")
+    g = make_geometry(cfg)
+    n = 14
+    reals = [run_realization(cfg, k) for k in range(n)]
+    visits = sum(r.visits for r in reals)
+    away = g.comparison_mask(cfg.compare, "tracer_velocity_r") & (visits >= 200)
+    r = g.grid.x
+    wall = np.broadcast_to(((r < g.inner_radius + g.tracers.influence.radius))[:, None],
+                           g.grid.shape)
+    assert away.sum() >= 5
+    values = {key: np.array([_aggregate(x.fields, name, rows) for x in reals])
+              for key, name, rows in (("r", "tracer_velocity_r", away),
+                                      ("theta", "tracer_velocity_theta", away),
+                                      ("bare", "velocity_theta", away),
+                                      ("wall_r", "tracer_velocity_r", wall))}
+    mean = {k: v.mean() for k, v in values.items()}
+    sem = {k: v.std(ddof=1) / np.sqrt(n) for k, v in values.items()}
+    z_r = mean["r"] / sem["r"]
+    print({k: (mean[k], sem[k]) for k in mean}, "z_r", z_r)
+    assert abs(z_r) < 4, (mean["r"], sem["r"])
+    # the continuum fixes u_θ up to the amplitude of the outer solution (docs/physics.md
+    # §5): take it from the bare Monte Carlo u_θ on the same bins
+    continuum, _ = g.continuum()
+    amplitude = mean["bare"] / continuum["velocity_theta"][away].mean()
+    expected = amplitude * continuum["tracer_velocity_theta"][away].mean()
+    tolerance = 4 * np.hypot(sem["theta"], expected * sem["bare"] / mean["bare"])
+    assert mean["theta"] / sem["theta"] > 20
+    assert abs(mean["theta"] - expected) < tolerance, (mean["theta"], expected, tolerance)
+    # a radial drift of 3 % of the azimuthal speed would stand out at more than 4 s.e.
+    assert 0.03 * mean["theta"] > 4 * sem["r"]
+    assert abs(mean["wall_r"] / sem["wall_r"]) > 6, (mean["wall_r"], sem["wall_r"])
+
+
+def test_annulus_step_moves_exactly_the_tracers_within_the_radius():
+    """One step of the cell-list kernel against brute force: exactly the tracers within R_s
+    of the credit point move, by −w ΔR, folded back radially (r → 2R − r) where that
+    crosses a wall; the bin sums hold the (r̂, θ̂) components of −w ΔR at the old position."""
+    inf = Influence("uniform", 2.5, 0.15, 0.8)
+    r_in, r_out = 30.0, 60.0
+    tx, ty = initial_positions_annulus(np.random.default_rng(0), 6000, "random", r_in, r_out)
+    x0, y0, h, ncx, ncy = cell_list(-r_out, r_out, -r_out, r_out, inf.radius)
+    head = np.empty(ncx * ncy, dtype=np.int64)
+    nxt, prv, cell = (np.empty(len(tx), dtype=np.int64) for _ in range(3))
+    kernels.build_cells(tx, ty, np.full(len(tx), -1), x0, y0, h, ncx, ncy, head, nxt, prv, cell)
+    near = np.empty(len(tx), dtype=np.int64)
+    kind, radius, w0, inv = inf.kernel_args()
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        r, a = rng.uniform(r_in, r_in + 4.0), rng.uniform(0, 2 * np.pi)
+        mx, my = r * np.cos(a), r * np.sin(a)
+        dx, dy = rng.normal(0, 40, 2)          # large steps, so that some cross the wall
+        before_x, before_y = tx.copy(), ty.copy()
+        tsums = np.zeros((30, 1, 2))
+        moved = kernels.move_tracers_annulus(mx, my, dx, dy, kind, radius, w0, inv, tx, ty,
+                                             head, nxt, prv, cell, x0, y0, h, ncx, ncy, near,
+                                             r_in, r_out, tsums, r_in, 1.0, 2 * np.pi)
+        hit = (before_x - mx) ** 2 + (before_y - my) ** 2 < radius ** 2
+        assert moved == hit.sum()
+        assert np.array_equal(tx[~hit], before_x[~hit]) and np.array_equal(ty[~hit], before_y[~hit])
+        ex, ey = before_x[hit] - w0 * dx, before_y[hit] - w0 * dy
+        e = np.hypot(ex, ey)
+        folded = np.where(e > r_out, 2 * r_out - e, np.where(e < r_in, 2 * r_in - e, e))
+        assert np.allclose(tx[hit], ex * folded / e, rtol=0, atol=1e-12)
+        assert np.allclose(ty[hit], ey * folded / e, rtol=0, atol=1e-12)
+        rb = np.hypot(before_x[hit], before_y[hit])
+        ux, uy = before_x[hit] / rb, before_y[hit] / rb
+        ir = np.minimum((rb - r_in).astype(int), 29)
+        radial = np.bincount(ir, -w0 * (dx * ux + dy * uy), 30)
+        azimuthal = np.bincount(ir, -w0 * (dy * ux - dx * uy), 30)
+        assert np.allclose(tsums[:, 0, 0], radial, rtol=0, atol=1e-12)
+        assert np.allclose(tsums[:, 0, 1], azimuthal, rtol=0, atol=1e-12)
+        rr = np.hypot(tx, ty)
+        assert np.all((rr >= r_in) & (rr <= r_out))
+
+
+def test_lattice_and_random_starts_fill_the_annulus():
+    for start in ("lattice", "random"):
+        x, y = initial_positions_annulus(np.random.default_rng(3), 4000, start, 30.0, 60.0)
+        r = np.hypot(x, y)
+        assert len(x) == 4000 and np.all((r > 30) & (r < 60))
+        # uniform in area: the fraction inside r < 45 is (45² − 30²)/(60² − 30²) = 0.4167,
+        # to 4 binomial standard errors (the lattice is much closer than that)
+        frac = np.mean(r < 45)
+        assert abs(frac - 0.4167) < 4 * np.sqrt(0.4167 * 0.5833 / 4000)
+
+
+def test_couette_tracers_same_for_one_and_two_workers(tmp_path, same_ensemble):
+    cfg = _cfg("tracers.count=500", "run.spots=20", "run.realizations=4",
+               "tracers.sample_interval=5", "tracers.initial=lattice")
+    run(cfg, tmp_path / "one.h5", workers=1)
+    run(cfg, tmp_path / "two.h5", workers=2)
+    a, b = read_result(tmp_path / "one.h5"), read_result(tmp_path / "two.h5")
+    same_ensemble(a, b)
+    assert np.array_equal(a.tracers["samples"], b.tracers["samples"], equal_nan=True)
+    with h5py.File(tmp_path / "one.h5") as f:
+        pos = f["particles/tracers/position"]
+        assert pos["value"].shape == (20 // 5 + 1, 500, 2)
+        assert list(pos["step"][:3]) == [0, 5, 10]
+        assert list(f["particles/tracers/box/edges"]) == [120.0, 120.0]
+        assert "observables/tracer_dispersion" not in f
+        for name in ("tracer_velocity_r", "tracer_velocity_theta"):
+            assert set(f[f"fields/{name}"]) >= {"mean", "sem", "count"}
+    assert {"tracer_velocity_r", "tracer_velocity_theta"} <= {c.name for c in compare(a).fields}
+
+
+def test_no_couette_tracers_by_default_and_same_walk():
+    plain = make_geometry(_cfg("run.spots=30"))
+    assert "tracer_velocity_r" not in plain.FIELDS
+    with_tracers = make_geometry(_cfg("run.spots=30", "tracers.count=100"))
+    assert {"tracer_velocity_r", "tracer_velocity_theta"} <= set(with_tracers.FIELDS)
+    a = plain.walk(np.random.default_rng(2), 30)
+    b = with_tracers.walk(np.random.default_rng(2), 30)
+    assert a.tracers is None and "tracers" not in plain.counters(a)
+    assert b.tracers.updates > 0 and len(b.tracers.exit_step) == 100
+
+
+@pytest.mark.parametrize("setting, words", [
+    ("tracers.count=100000", "[tracers] count = 100000: 100000 tracer grains do not fit; at "
+     "most 8640 fit in the annulus 30 < r < 60 d"),
+    ("spot.radius=16", "[spot] radius = 16.0: must be below half the gap"),
+])
+def test_bad_couette_tracer_settings_exit_2(run_cli, tmp_path, setting, words):
+    proc = run_cli("run", "--set", "geometry.kind=couette", "--set", setting,
+                   "-o", str(tmp_path / "x.h5"))
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and words in lines[0], proc.stderr
