@@ -183,26 +183,14 @@ class Couette:
         return ClosedCellSums.from_kernel(sums, n_spots, steps, self.substeps, run)
 
     def _tracer_state(self, rng, n_spots):
-        """The kernel's tracer arguments: empty arrays when there are no tracers."""
+        """The kernel's tracer arguments (``tracers.no_tracers()`` when there are none)."""
         t = self.tracers
         if not t:
-            none = np.empty(0)
-            index = np.empty(0, dtype=np.int64)
-            return ((none, none, index, index),
-                    (np.full(1, -1, dtype=np.int64), index, index, index, 0.0, 0.0, 1.0, 1, 1),
-                    (0, 1.0, 0.0, 1.0), np.zeros((1, 1, 2)), np.empty((0, 0, 2)), 1)
+            return tr.no_tracers()
         tx, ty = tr.initial_positions_annulus(rng, t.count, t.initial, self.inner_radius,
                                               self.outer_radius)
-        exit_step = np.full(t.count, -1, dtype=np.int64)
         ro = self.outer_radius
-        x0, y0, h, ncx, ncy = tr.cell_list(-ro, ro, -ro, ro, t.influence.radius)
-        head = np.empty(ncx * ncy, dtype=np.int64)
-        nxt, prv, cell = (np.empty(t.count, dtype=np.int64) for _ in range(3))
-        kernels.build_cells(tx, ty, exit_step, x0, y0, h, ncx, ncy, head, nxt, prv, cell)
-        samples = np.full((-(-n_spots // t.sample_interval) + 1, t.count, 2), np.nan)
-        return ((tx, ty, exit_step, np.empty(t.count, dtype=np.int64)),
-                (head, nxt, prv, cell, x0, y0, h, ncx, ncy), t.influence.kernel_args(),
-                np.zeros((*self.grid.shape, 2)), samples, t.sample_interval)
+        return tr.tracer_arguments(t, tx, ty, (-ro, ro, -ro, ro), self.grid.shape, n_spots)
 
     @staticmethod
     def counters(sums: ClosedCellSums) -> dict[str, int]:

@@ -122,26 +122,14 @@ class Silo:
                                stuck, steps, run)
 
     def _tracer_state(self, rng, n_spots):
-        """The kernel's tracer arguments: empty arrays when there are no tracers."""
+        """The kernel's tracer arguments (``tracers.no_tracers()`` when there are none)."""
         t = self.tracers
         if not t:
-            none = np.empty(0)
-            index = np.empty(0, dtype=np.int64)
-            return ((none, none, index, index),
-                    (np.full(1, -1, dtype=np.int64), index, index, index, 0.0, 0.0, 1.0, 1, 1),
-                    (0, 1.0, 0.0, 1.0), np.zeros((1, 1, 2)), np.empty((0, 0, 2)), 1)
+            return tr.no_tracers()
         tx, tz = tr.initial_positions(rng, t.count, t.initial, self.x_left, self.x_right,
                                       self.height)
-        exit_step = np.full(t.count, -1, dtype=np.int64)
-        x0, z0, h, ncx, ncz = tr.cell_list(self.x_left, self.x_right, 0.0, self.height,
-                                           t.influence.radius)
-        head = np.empty(ncx * ncz, dtype=np.int64)
-        nxt, prv, cell = (np.empty(t.count, dtype=np.int64) for _ in range(3))
-        kernels.build_cells(tx, tz, exit_step, x0, z0, h, ncx, ncz, head, nxt, prv, cell)
-        samples = np.full((-(-n_spots // t.sample_interval) + 1, t.count, 2), np.nan)
-        return ((tx, tz, exit_step, np.empty(t.count, dtype=np.int64)),
-                (head, nxt, prv, cell, x0, z0, h, ncx, ncz), t.influence.kernel_args(),
-                np.zeros((*self.grid.shape, 2)), samples, t.sample_interval)
+        return tr.tracer_arguments(t, tx, tz, (self.x_left, self.x_right, 0.0, self.height),
+                                   self.grid.shape, n_spots)
 
     @staticmethod
     def counters(sums: RealizationSums) -> dict[str, int]:

@@ -20,7 +20,9 @@ from . import kernels
 
 GAUSSIAN_SIGMA = 0.5        # σ / R_s of the truncated Gaussian
 FIT_FALL = 0.2             # b_p is fitted over falls up to this fraction of the silo height
-CELLS_PER_RADIUS = 1        # cells of R_s: finer cells (R_s/2, R_s/3) scan less area but measured slower
+SKIN = 0.2                 # a tracer leaves its sorted slot when it has moved SKIN · R_s
+CELLS_PER_REACH = 2        # cells of (1 + SKIN) R_s / 2
+LOOSE = 32                 # tracers out of their slots before all are sorted again
 
 
 @dataclass(frozen=True)
@@ -161,14 +163,51 @@ def initial_positions_annulus(rng: np.random.Generator, n: int, start: str, r_in
     return x[keep].copy(), y[keep].copy()
 
 
-def cell_list(x_lo: float, x_hi: float, z_lo: float, z_hi: float, radius: float,
-              per_radius: int = CELLS_PER_RADIUS):
-    """Cells of the neighbour search over [x_lo, x_hi] × [z_lo, z_hi]: (x0, z0, h, ncx,
-    ncz), with h >= R_s / per_radius."""
-    ncx = max(1, int((x_hi - x_lo) * per_radius // radius))
-    ncz = max(1, int((z_hi - z_lo) * per_radius // radius))
+def cell_list(x_lo: float, x_hi: float, z_lo: float, z_hi: float, size: float):
+    """Square cells of side h >= ``size`` covering [x_lo, x_hi] × [z_lo, z_hi]:
+    (x0, z0, h, ncx, ncz)."""
+    ncx = max(1, int((x_hi - x_lo) // size))
+    ncz = max(1, int((z_hi - z_lo) // size))
     h = max((x_hi - x_lo) / ncx, (z_hi - z_lo) / ncz)
     return x_lo, z_lo, h, ncx, ncz
+
+
+def sorted_cells(tx: np.ndarray, tz: np.ndarray, exit_step: np.ndarray, bounds, radius: float,
+                 skin: float = SKIN, per_reach: int = CELLS_PER_REACH,
+                 loose: int = LOOSE) -> tuple:
+    """The kernels' sorted cells (``kernels.tracers``) over ``bounds`` = (x_lo, x_hi, z_lo,
+    z_hi), sorted from the tracers' positions: a search reach of (1 + skin) R_s, cells of
+    side at least reach / per_reach, room for ``loose`` tracers out of their slots."""
+    reach = (1.0 + skin) * radius
+    x0, z0, h, ncx, ncz = cell_list(*bounds, reach / per_reach)
+    n = len(tx)
+    cells = (np.empty(n, dtype=np.int64), *(np.empty(n) for _ in range(4)),
+             np.zeros(ncx * ncz + 1, dtype=np.int64), float(x0), float(z0), float(h), ncx, ncz,
+             float(reach), np.zeros(loose + 1, dtype=np.int64))
+    kernels.build_cells(tx, tz, exit_step, cells)
+    return cells
+
+
+def no_tracers() -> tuple:
+    """The kernels' tracer arguments of a walk without tracers: (tracers, cells, influence,
+    tsums, samples, sample_interval)."""
+    none = np.empty(0)
+    index = np.empty(0, dtype=np.int64)
+    return ((none, none, index),
+            (index, none, none, none, none, np.zeros(2, dtype=np.int64), 0.0, 0.0, 1.0, 1, 1,
+             1.0, np.zeros(2, dtype=np.int64)), (0, 1.0, 0.0, 1.0), np.zeros((1, 1, 2)),
+            np.empty((0, 0, 2)), 1)
+
+
+def tracer_arguments(setup: "TracerSetup", tx, tz, bounds, bins_shape, n_spots) -> tuple:
+    """The kernels' tracer arguments for tracers starting at ``tx``, ``tz``."""
+    n = setup.count
+    exit_step = np.full(n, -1, dtype=np.int64)
+    cells = sorted_cells(tx, tz, exit_step, bounds, setup.influence.radius)
+    samples = np.full((-(-n_spots // setup.sample_interval) + 1, n, 2), np.nan)
+    return ((tx, tz, exit_step), cells,
+            setup.influence.kernel_args(), np.zeros((*bins_shape, 2)), samples,
+            setup.sample_interval)
 
 
 def mirror_pairs(x0: np.ndarray, z0: np.ndarray, x_centre: float, min_distance: float):

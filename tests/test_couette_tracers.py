@@ -11,7 +11,7 @@ from mcspot.ensemble import run_realization
 from mcspot.geometry import make_geometry
 from mcspot.io import read_result
 from mcspot.run import run
-from mcspot.tracers import Influence, cell_list, initial_positions_annulus
+from mcspot.tracers import Influence, initial_positions_annulus, sorted_cells
 
 COUETTE = ["geometry.kind=couette", "grid.spacing=1", "couette.burn_in=10", "couette.steps=100",
            "walk.substeps=4", "tracers.initial=random", "run.workers=1", "run.seed=11",
@@ -75,11 +75,8 @@ def test_annulus_step_moves_exactly_the_tracers_within_the_radius():
     inf = Influence("uniform", 2.5, 0.15, 0.8)
     r_in, r_out = 30.0, 60.0
     tx, ty = initial_positions_annulus(np.random.default_rng(0), 6000, "random", r_in, r_out)
-    x0, y0, h, ncx, ncy = cell_list(-r_out, r_out, -r_out, r_out, inf.radius)
-    head = np.empty(ncx * ncy, dtype=np.int64)
-    nxt, prv, cell = (np.empty(len(tx), dtype=np.int64) for _ in range(3))
-    kernels.build_cells(tx, ty, np.full(len(tx), -1), x0, y0, h, ncx, ncy, head, nxt, prv, cell)
-    near = np.empty(len(tx), dtype=np.int64)
+    exit_step = np.full(len(tx), -1, dtype=np.int64)
+    cells = sorted_cells(tx, ty, exit_step, (-r_out, r_out, -r_out, r_out), inf.radius)
     kind, radius, w0, inv = inf.kernel_args()
     rng = np.random.default_rng(1)
     for _ in range(200):
@@ -89,8 +86,9 @@ def test_annulus_step_moves_exactly_the_tracers_within_the_radius():
         before_x, before_y = tx.copy(), ty.copy()
         tsums = np.zeros((30, 1, 2))
         moved = kernels.move_tracers_annulus(mx, my, dx, dy, kind, radius, w0, inv, tx, ty,
-                                             head, nxt, prv, cell, x0, y0, h, ncx, ncy, near,
-                                             r_in, r_out, tsums, r_in, 1.0, 2 * np.pi)
+                                             exit_step, cells, r_in, r_out, tsums, r_in, 1.0,
+                                             2 * np.pi)
+        kernels.sync_positions(tx, ty, exit_step, cells)
         hit = (before_x - mx) ** 2 + (before_y - my) ** 2 < radius ** 2
         assert moved == hit.sum()
         assert np.array_equal(tx[~hit], before_x[~hit]) and np.array_equal(ty[~hit], before_y[~hit])

@@ -14,7 +14,7 @@ from mcspot.merge import merge_files
 from mcspot.reference import move_tracers as numpy_move_tracers
 from mcspot.reference import walk_box_tracers as numpy_walk_box_tracers
 from mcspot.run import run
-from mcspot.tracers import Influence, cell_list, initial_positions
+from mcspot.tracers import Influence, initial_positions, sorted_cells
 
 SILO = ["geometry.width=30", "geometry.height=36", "geometry.orifice_width=4", "spot.step=2",
         "grid.spacing=2", "run.workers=1", "run.seed=5"]
@@ -22,27 +22,27 @@ SILO = ["geometry.width=30", "geometry.height=36", "geometry.orifice_width=4", "
 
 def _lattice_state(h, width=40.0, height=40.0, radius=2.5):
     """Tracers on a square lattice of spacing h over [-width/2, width/2] × [0, height],
-    in a cell list; returns the arrays move_tracers takes."""
+    in sorted cells; returns the arrays move_tracers takes."""
     xs = np.arange(-width / 2 + h / 2, width / 2, h)
     zs = np.arange(h / 2, height, h)
     tx, tz = (a.ravel().copy() for a in np.meshgrid(xs, zs, indexing="ij"))
     n = len(tx)
     exit_step = np.full(n, -1, dtype=np.int64)
-    x0, z0, ch, ncx, ncz = cell_list(-width / 2, width / 2, 0.0, height, radius)
-    head = np.empty(ncx * ncz, dtype=np.int64)
-    nxt, prv, cell = (np.empty(n, dtype=np.int64) for _ in range(3))
-    kernels.build_cells(tx, tz, exit_step, x0, z0, ch, ncx, ncz, head, nxt, prv, cell)
-    return tx, tz, exit_step, head, nxt, prv, cell, (x0, z0, ch, ncx, ncz), np.empty(n, np.int64)
+    cells = sorted_cells(tx, tz, exit_step, (-width / 2, width / 2, 0.0, height), radius)
+    return tx, tz, exit_step, cells
 
 
 def _move(state, inf, mx, mz, dx, dz, width=40.0, height=40.0, tsums=None):
-    tx, tz, exit_step, head, nxt, prv, cell, (x0, z0, ch, ncx, ncz), near = state
+    """One step; the tracers' positions are brought up to date in tx, tz."""
+    tx, tz, exit_step, cells = state
     if tsums is None:
         tsums = np.zeros((1, 1, 2))
     kind, radius, w0, inv = inf.kernel_args()
-    return kernels.move_tracers(mx, mz, dx, dz, kind, radius, w0, inv, tx, tz, exit_step,
-                                head, nxt, prv, cell, x0, z0, ch, ncx, ncz, near, -width / 2,
-                                width / 2, 0.0, height, -1.0, 1.0, 1, tsums, 0.0, 0.0, 1.0, 1.0)
+    moved = kernels.move_tracers(mx, mz, dx, dz, kind, radius, w0, inv, tx, tz, exit_step,
+                                 cells, -width / 2, width / 2, 0.0, height,
+                                 -1.0, 1.0, 1, tsums, 0.0, 0.0, 1.0, 1.0)
+    kernels.sync_positions(tx, tz, exit_step, cells)
+    return moved
 
 
 @pytest.mark.parametrize("kind", ["uniform", "gaussian"])
@@ -90,7 +90,7 @@ def test_displaced_area_per_step_is_free_volume_times_step(kind):
     ratios = []
     for _ in range(2000):
         state[0][:], state[1][:] = tx0, tz0
-        kernels.build_cells(state[0], state[1], state[2], *state[7], *state[3:7])
+        kernels.build_cells(state[0], state[1], state[2], state[3])
         mx, mz = rng.uniform(0, h), 20 + rng.uniform(0, h)
         dx, dz = 0.3, 1.7
         _move(state, inf, mx, mz, dx, dz)

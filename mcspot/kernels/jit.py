@@ -15,3 +15,10 @@ JIT_FLAGS = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 def kernel(func):
     """Compile ``func`` with the project's flags."""
     return njit(**JIT_FLAGS)(func)
+
+
+def inline_kernel(func):
+    """``kernel``, inlined into its callers at numba's IR level: for the small helpers of
+    the tracer update, called per tracer, where a call with array arguments would pay for
+    reference counting each time (measured: the tracer update 2.4x slower)."""
+    return njit(inline="always", **JIT_FLAGS)(func)

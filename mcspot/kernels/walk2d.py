@@ -15,7 +15,7 @@ import numpy as np
 from .jit import kernel
 from .fold import bin_index, reflect_into
 from .steps import drift_direction, seed_rule_step
-from .tracers import move_tracers, record_sample
+from .tracers import move_tracers, record_sample, sync_positions
 
 
 @kernel
@@ -65,8 +65,9 @@ def walk_box_seed_rule(rng, n_spots, step,
     exited, stuck, steps, _ = walk_box(
         rng, n_spots, step, x_left, x_right, z_bottom, z_top, inject_lo, inject_hi,
         field, field_x0, field_z0, field_hx, field_hz, bins_x0, bins_z0, bins_hx, bins_hz,
-        sums, max_steps, (none, none, index, index),
-        (np.full(1, -1, dtype=np.int64), index, index, index, 0.0, 0.0, 1.0, 1, 1),
+        sums, max_steps, (none, none, index),
+        (index, none, none, none, none, np.zeros(2, dtype=np.int64), 0.0, 0.0, 1.0, 1, 1, 1.0,
+         np.zeros(2, dtype=np.int64)),
         (0, 1.0, 0.0, 1.0), np.zeros((1, 1, 2)), np.empty((0, 0, 2)), 1)
     return exited, stuck, steps
 
@@ -85,8 +86,8 @@ def walk_box(rng, n_spots, step,
     A spot still inside after ``max_steps`` steps is stopped and counted as stuck.
 
     Tracers (``kernels.tracers``; none when ``tracers[0]`` is empty) move at every credited
-    step: ``tracers`` = (tx, tz, exit_step, near), ``cells`` = (head, nxt, prv, cell,
-    x0, z0, h, ncx, ncz), ``influence`` = (kind, radius, w0, 1/2σ²); their displacements
+    step: ``tracers`` = (tx, tz, exit_step), ``cells`` the sorted cells
+    (``kernels.tracers``), ``influence`` = (kind, radius, w0, 1/2σ²); their displacements
     go to ``tsums``, their positions to ``samples[k]`` before spot k·``sample_interval``
     and after the last spot (rows beyond those stay untouched).
 
@@ -99,13 +100,13 @@ def walk_box(rng, n_spots, step,
     exited = 0
     stuck = 0
     steps = 0
-    tx, tz, exit_step, near = tracers
-    head, nxt, prv, cell, cx0, cz0, ch, ncx, ncz = cells
+    tx, tz, exit_step = tracers
     kind, radius, w0, inv_two_sigma2 = influence
     has_tracers = tx.shape[0] > 0
     updates = 0
     for spot in range(n_spots):
         if has_tracers and spot % sample_interval == 0:
+            sync_positions(tx, tz, exit_step, cells)
             record_sample(samples, spot // sample_interval, tx, tz, exit_step)
         x = inject_lo + (inject_hi - inject_lo) * rng.random()
         z = z_bottom
@@ -123,10 +124,10 @@ def walk_box(rng, n_spots, step,
                 credit_step(sums, mx, mz, px * sx, pz * sz, bins_x0, bins_z0, inv_hx, inv_hz)
                 if has_tracers:
                     updates += move_tracers(mx, mz, px * sx, pz * sz, kind, radius, w0,
-                                            inv_two_sigma2, tx, tz, exit_step, head, nxt, prv,
-                                            cell, cx0, cz0, ch, ncx, ncz, near, x_left,
-                                            x_right, z_bottom, z_top, inject_lo, inject_hi,
-                                            steps + n, tsums, bins_x0, bins_z0, inv_hx, inv_hz)
+                                            inv_two_sigma2, tx, tz, exit_step, cells,
+                                            x_left, x_right, z_bottom, z_top, inject_lo,
+                                            inject_hi, steps + n, tsums, bins_x0, bins_z0,
+                                            inv_hx, inv_hz)
             x = xe
             z = ze
             if z >= z_top:
@@ -134,6 +135,7 @@ def walk_box(rng, n_spots, step,
                 break
         steps += n
     if has_tracers:
+        sync_positions(tx, tz, exit_step, cells)
         record_sample(samples, (n_spots + sample_interval - 1) // sample_interval, tx, tz,
                       exit_step)
     return exited, stuck, steps, updates

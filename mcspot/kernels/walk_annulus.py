@@ -13,7 +13,7 @@ same way, with the radial component flipped.
 import numpy as np
 
 from .jit import kernel
-from .tracers import move_tracers_annulus, polar_bin, record_sample
+from .tracers import move_tracers_annulus, polar_bin, record_sample, sync_positions
 from .steps import (mcp_drift_direction, seed_rule_moments, seed_rule_step, slipline_choice,
                     slipline_moments_from_choice, slipline_step_from_choice, slipline_substep)
 
@@ -63,8 +63,7 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
     recorded spot steps. ``sums[ir, itheta]`` accumulates (occupancy, ΔR_r, ΔR_θ).
 
     Tracers (none when ``tracers[0]`` is empty) move at every recorded part, by its
-    credited displacement at its folded credit point: ``tracers`` = (tx, ty, exit_step,
-    near), ``cells`` = (head, nxt, prv, cell, x0, y0, h, ncx, ncy), ``influence`` = (kind,
+    credited displacement at its folded credit point: ``tracers`` = (tx, ty, exit_step), ``cells`` the sorted cells (``kernels.tracers``), ``influence`` = (kind,
     radius, w0, 1/2σ²); their (r̂, θ̂) displacements go to ``tsums``, their positions to
     ``samples[k]`` before spot k·``sample_interval`` and after the last spot.
 
@@ -80,14 +79,14 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
     length, back = slipline_substep(step, backward, substeps)
     start_recording = burn_in * substeps
     total = (burn_in + steps) * substeps
-    tx, ty, exit_step, near = tracers
-    head, nxt, prv, cell, cx0, cy0, ch, ncx, ncy = cells
+    tx, ty, exit_step = tracers
     kind, radius, w0, inv_two_sigma2 = influence
     has_tracers = tx.shape[0] > 0
     updates = 0
     n_spots = x_start.shape[0]
     for k in range(n_spots):
         if has_tracers and k % sample_interval == 0:
+            sync_positions(tx, ty, exit_step, cells)
             record_sample(samples, k // sample_interval, tx, ty, exit_step)
         x = x_start[k]
         y = y_start[k]
@@ -123,9 +122,8 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
                 if has_tracers:
                     updates += move_tracers_annulus(
                         folded * ux, folded * uy, d_r * ux - d_t * uy, d_r * uy + d_t * ux,
-                        kind, radius, w0, inv_two_sigma2, tx, ty, head, nxt, prv, cell,
-                        cx0, cy0, ch, ncx, ncy, near, r_in, r_out, tsums, bins_r0, inv_hr,
-                        bins_htheta)
+                        kind, radius, w0, inv_two_sigma2, tx, ty, exit_step, cells, r_in,
+                        r_out, tsums, bins_r0, inv_hr, bins_htheta)
             x += dx
             y += dy
             e2 = x * x + y * y
@@ -135,6 +133,7 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
                 x *= folded / re
                 y *= folded / re
     if has_tracers:
+        sync_positions(tx, ty, exit_step, cells)
         record_sample(samples, (n_spots + sample_interval - 1) // sample_interval, tx, ty,
                       exit_step)
     return n_spots * steps, updates
