@@ -337,19 +337,21 @@ def cmd_plot(args) -> int:
 
 
 def tracer_summary(result, counters: dict) -> str:
-    """Tracers discharged, and b_p with the Péclet number d/b_p of the first realization."""
+    """Tracers discharged, and b_p with the Péclet number d/b_p (over realizations)."""
     t = result.tracers
     if "tracers_discharged" not in counters:        # a closed cell: nothing leaves, no b_p
         return (f"tracers, all realizations: {counters['tracers']} tracers, "
                 f"{counters['tracer_updates']} tracer updates")
-    b, sem = t["b_p"], t["b_p_sem"]
-    diffusion = (f"horizontal diffusion length b_p = {b:.4g} ± {sem:.2g} d, Peclet number "
-                 f"d/b_p = {1 / b:.3g}" if np.isfinite(b) else
+    b, sem, n = t["b_p"], t["b_p_sem"], t.get("b_p_realizations", 1)
+    over = (f"mean and s.e. over {n} realizations" if n > 1 else
+            "one realization, s.e. of its fit (optimistic)")
+    diffusion = (f"horizontal diffusion length b_p = {b:.4g} ± {sem:.2g} d ({over}), Peclet "
+                 f"number d/b_p = {1 / b:.3g} ± {sem / b ** 2:.2g}" if np.isfinite(b) else
                  "b_p not measured (it needs lattice starts in a silo with a centred "
                  "orifice, and tracers that fall)")
     return (f"tracers, all realizations: {counters['tracers_discharged']} of "
             f"{counters['tracers']} discharged, "
-            f"{counters['tracer_updates']} tracer updates; first realization: {diffusion}")
+            f"{counters['tracer_updates']} tracer updates; {diffusion}")
 
 
 # what a run records beyond its tallies, and how ``info`` says it
@@ -389,7 +391,11 @@ def _info(result) -> dict:
                 "samples": int(result.tracers["samples"].shape[0]),
                 "discharged_first_realization": int((result.tracers["exit_step"] >= 0).sum()),
                 "b_p": result.tracers["b_p"], "b_p_sem": result.tracers["b_p_sem"],
-                "peclet_number": 1.0 / result.tracers["b_p"]}}
+                "b_p_realizations": result.tracers.get("b_p_realizations", 1),
+                "b_p_first_realization": result.tracers.get("b_p_first_realization"),
+                "b_p_first_realization_sem": result.tracers.get("b_p_first_realization_sem"),
+                "peclet_number": 1.0 / result.tracers["b_p"],
+                "peclet_number_sem": result.tracers["b_p_sem"] / result.tracers["b_p"] ** 2}}
 
 
 def cmd_info(args) -> int:

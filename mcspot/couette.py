@@ -193,6 +193,10 @@ class Couette:
         return tr.tracer_arguments(t, tx, ty, (-ro, ro, -ro, ro), self.grid.shape, n_spots)
 
     @staticmethod
+    def realization_scalars(sums) -> dict[str, float]:
+        return {}
+
+    @staticmethod
     def counters(sums: ClosedCellSums) -> dict[str, int]:
         return sums.counters()
 
@@ -223,7 +227,7 @@ class Couette:
         counts, _, _ = np.histogram2d(np.hypot(x, y), theta, bins=(g.x_edges, g.z_edges))
         return counts / len(inside)
 
-    def tracer_summary(self, run: tr.TracerRun) -> dict:
+    def tracer_summary(self, run: tr.TracerRun, b_p_values=()) -> dict:
         """What the result file keeps of the first realization's tracers: trajectories
         (x, y), sampled every ``sample_interval`` spots walked; no dispersion (b_p is the
         silo's, from its mirror pairs)."""

@@ -53,6 +53,7 @@ class Realization:
     seconds: float
     seed: int = 0
     tracers: object = None      # the first realization's TracerRun, where there are tracers
+    scalars: dict = field(default_factory=dict)     # name -> this realization's value
 
 
 FAULT_ENV = "MCSPOT_FAULT"
@@ -77,7 +78,8 @@ def run_realization(cfg: Config, index: int) -> Realization:
     sums = geometry.walk(rng, cfg.run.spots)
     tracers = getattr(sums, "tracers", None) if index == cfg.run.first_realization else None
     return Realization(index, geometry.fields(sums), sums.occupancy, geometry.counters(sums),
-                       time.perf_counter() - start, cfg.run.seed, tracers)
+                       time.perf_counter() - start, cfg.run.seed, tracers,
+                       geometry.realization_scalars(sums))
 
 
 @contextlib.contextmanager
@@ -109,6 +111,7 @@ class EnsembleResult:
     per_realization_steps: list[int] = field(default_factory=list)
     keys: list[tuple[int, int]] = field(default_factory=list)   # (seed, spawn key) each
     tracers: object = None      # trajectories of the first realization (silo.TracerRun)
+    scalars: dict[str, list[float]] = field(default_factory=dict)   # per realization, in order
 
     @property
     def realizations(self) -> int:
@@ -130,6 +133,8 @@ class EnsembleResult:
             self.keys.append((r.seed, r.index))
             if r.tracers is not None:
                 self.tracers = r.tracers
+            for name, value in r.scalars.items():
+                self.scalars.setdefault(name, []).append(float(value))
 
     @classmethod
     def empty(cls, geometry) -> "EnsembleResult":

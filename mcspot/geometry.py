@@ -7,6 +7,7 @@ A geometry is built from a ``Config`` (``from_config``) and offers:
 - ``grid``: the bins (``mcspot.grid.Grid``);
 - ``walk(rng, n_spots)``: one realization's kernel sums, with ``occupancy`` (credits per bin);
 - ``counters(sums)``: whole-number tallies (``spot_steps`` among them), summed over realizations;
+- ``realization_scalars(sums)``: numbers kept per realization (name → float, e.g. b_p);
 - ``fields(sums)``: that realization's estimate of each of ``FIELDS``;
 - ``continuum(refine)``: (continuum fields on ``grid``, refinement used);
 - ``NUISANCE`` and ``nuisance_response(refine)``: the name of the one constant the continuum

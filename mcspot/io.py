@@ -215,9 +215,15 @@ def _write_h5md(f, t: dict) -> None:
         _dataset(o, key, t["dispersion"][key])
     o.attrs["description"] = ("horizontal dispersion <dx^2> of one tracer against the distance "
                               "fallen (d), from mirror pairs of tracers (docs/physics.md §7); "
-                              "b_p fitted as <dx^2> = 2 b_p dz over 0 < dz <= fit_fall")
+                              "b_p fitted as <dx^2> = 2 b_p dz over 0 < dz <= fit_fall; "
+                              "b_p, b_p_sem: mean and standard error over the b_p_realizations "
+                              "realizations' fits (one realization: its fit and the fit's "
+                              "optimistic error)")
     o.attrs["b_p"] = t["b_p"]
     o.attrs["b_p_sem"] = t["b_p_sem"]
+    o.attrs["b_p_realizations"] = t["b_p_realizations"]
+    o.attrs["b_p_first_realization"] = t["b_p_first_realization"]
+    o.attrs["b_p_first_realization_sem"] = t["b_p_first_realization_sem"]
     o.attrs["fit_fall"] = t["fit_fall"]
 
 
@@ -233,6 +239,11 @@ def _read_h5md(f) -> dict | None:
         o = f["observables/tracer_dispersion"]
         out.update(dispersion={key: o[key][()] for key in ("fall", "value", "sem", "count")},
                    b_p=float(o.attrs["b_p"]), b_p_sem=float(o.attrs["b_p_sem"]),
+                   b_p_realizations=int(o.attrs.get("b_p_realizations", 1)),
+                   b_p_first_realization=float(o.attrs.get("b_p_first_realization",
+                                                           o.attrs["b_p"])),
+                   b_p_first_realization_sem=float(o.attrs.get("b_p_first_realization_sem",
+                                                               o.attrs["b_p_sem"])),
                    fit_fall=float(o.attrs["fit_fall"]))
     return out
 

@@ -136,6 +136,10 @@ class LinearSplitBottom:
         return ClosedCellSums.from_kernel(sums, n_spots, steps, self.substeps)
 
     @staticmethod
+    def realization_scalars(sums) -> dict[str, float]:
+        return {}
+
+    @staticmethod
     def counters(sums: ClosedCellSums) -> dict[str, int]:
         return sums.counters()
 

@@ -53,6 +53,8 @@ def merge_files(paths, out, overwrite: bool = False):
         merged.compute_seconds += part.compute_seconds
         merged.wall_seconds += part.wall_seconds
         merged.per_realization_steps += part.per_realization_steps
+        for name, values in part.scalars.items():
+            merged.scalars.setdefault(name, []).extend(values)
         merged.keys += part.keys
         merged.complete = merged.complete and part.complete
     cfg = first.config.replace(run={"realizations": merged.realizations})

@@ -51,10 +51,20 @@ def save(cfg: Config, path, result: EnsembleResult, continuum, response, refine:
          "refine": refine}, geometry.NUISANCE, response,
         {**result.counters, "counters": sorted(result.counters),
          "compute_seconds": result.compute_seconds, "wall_seconds": result.wall_seconds,
-         **(extra or {})},
+         **scalar_attrs(result.scalars), **(extra or {})},
         np.asarray(keys, dtype=np.int64)[:, None], result.per_realization_steps,
         complete=result.complete, realization_seeds=seeds,
-        tracers=None if result.tracers is None else geometry.tracer_summary(result.tracers))
+        tracers=None if result.tracers is None else
+        geometry.tracer_summary(result.tracers, result.scalars.get("b_p", ())))
+
+
+def scalar_attrs(scalars: dict[str, list[float]]) -> dict:
+    """/run attributes of the per-realization numbers: ``scalars`` (their names) and
+    ``NAME_by_realization`` (values in realization order)."""
+    if not scalars:
+        return {}
+    return {"scalars": sorted(scalars),
+            **{f"{name}_by_realization": np.asarray(v, dtype=float) for name, v in scalars.items()}}
 
 
 def ensemble_from_file(saved: ResultFile) -> EnsembleResult:
@@ -73,7 +83,9 @@ def ensemble_from_file(saved: ResultFile) -> EnsembleResult:
                           int(saved.attrs["realizations_requested"]),
                           bool(saved.attrs["complete"]),
                           [int(n) for n in saved.run["steps_per_realization"]], keys,
-                          None if saved.tracers is None else tracer_run_from_file(saved.tracers))
+                          None if saved.tracers is None else tracer_run_from_file(saved.tracers),
+                          {str(name): [float(v) for v in saved.run[f"{name}_by_realization"]]
+                           for name in saved.run.get("scalars", [])})
 
 
 def _check_resumable(saved: ResultFile, cfg: Config) -> None:

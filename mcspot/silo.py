@@ -243,23 +243,42 @@ class Silo:
     def analysis(self, fields: dict, continuum: dict) -> dict:
         return {}
 
-    def tracer_summary(self, run: TracerRun) -> dict:
-        """What the result file keeps of the first realization's tracers: trajectories,
-        discharge steps, and the horizontal dispersion against distance fallen with b_p."""
+    def dispersion(self, samples: np.ndarray):
+        """One realization's horizontal dispersion against distance fallen, from mirror
+        pairs (none without a centred orifice or with random starts), and its fit b_p:
+        (fall, value, sem, count, b_p, b_p_sem)."""
         t = self.tracers
-        step = np.arange(run.samples.shape[0], dtype=np.int64) * t.sample_interval
         centre = 0.5 * (self.orifice_lo + self.orifice_hi)
         if abs(centre) > 1e-12:         # the mirror pairs need a symmetric silo
-            pair = np.full(run.samples.shape[1], -1, dtype=np.int64)
+            pair = np.full(samples.shape[1], -1, dtype=np.int64)
         else:
-            pair = tr.mirror_pairs(run.samples[0, :, 0], run.samples[0, :, 1], 0.0,
+            pair = tr.mirror_pairs(samples[0, :, 0], samples[0, :, 1], 0.0,
                                    2.0 * t.influence.radius)
-        fall, value, sem, count = tr.msd_against_fall(run.samples, pair,
+        fall, value, sem, count = tr.msd_against_fall(samples, pair,
                                                       np.arange(0.0, self.height + 1.0, 1.0))
-        fit_fall = tr.FIT_FALL * self.height
-        b_p, b_p_sem = tr.diffusion_length(fall, value, sem, count, fit_fall)
+        b_p, b_p_sem = tr.diffusion_length(fall, value, sem, count, tr.FIT_FALL * self.height)
+        return fall, value, sem, count, b_p, b_p_sem
+
+    def realization_scalars(self, sums: RealizationSums) -> dict[str, float]:
+        """Per-realization numbers kept for every realization: b_p, where tracers give it."""
+        if sums.tracers is None:
+            return {}
+        return {"b_p": float(self.dispersion(sums.tracers.samples)[4])}
+
+    def tracer_summary(self, run: TracerRun, b_p_values=()) -> dict:
+        """What the result file keeps of the first realization's tracers: trajectories,
+        discharge steps, and the horizontal dispersion against distance fallen; b_p is the
+        mean of the per-realization values ``b_p_values`` with its standard error over
+        realizations where at least two are finite, else the first realization's fit with
+        its (optimistic) error."""
+        t = self.tracers
+        step = np.arange(run.samples.shape[0], dtype=np.int64) * t.sample_interval
+        fall, value, sem, count, first, first_sem = self.dispersion(run.samples)
+        b_p, b_p_sem, n = tr.mean_over_realizations(b_p_values, first, first_sem)
         return {"samples": run.samples, "exit_step": run.exit_step, "step": step,
                 "time": step / self.discharge, "edges": [self.width, self.height],
                 "origin": [self.x_left, 0.0],
                 "dispersion": {"fall": fall, "value": value, "sem": sem, "count": count},
-                "b_p": b_p, "b_p_sem": b_p_sem, "fit_fall": fit_fall}
+                "b_p": b_p, "b_p_sem": b_p_sem, "b_p_realizations": n,
+                "b_p_first_realization": first, "b_p_first_realization_sem": first_sem,
+                "fit_fall": tr.FIT_FALL * self.height}

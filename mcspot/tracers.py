@@ -261,3 +261,13 @@ def diffusion_length(mean_fall, msd, sem, count, max_fall: float,
     wgt = 1.0 / s ** 2
     slope = np.sum(wgt * z * y) / np.sum(wgt * z * z)
     return 0.5 * slope, 0.5 / np.sqrt(np.sum(wgt * z * z))
+
+
+def mean_over_realizations(values, first: float, first_sem: float) -> tuple[float, float, int]:
+    """(mean, its standard error, n) of the finite per-realization ``values`` where there
+    are at least two; else (``first``, ``first_sem``, 1): one realization's estimate."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if len(v) < 2:
+        return float(first), float(first_sem), 1
+    return float(v.mean()), float(v.std(ddof=1) / np.sqrt(len(v))), len(v)

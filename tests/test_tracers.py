@@ -212,6 +212,8 @@ def test_h5md_layout_and_resume(tmp_path, same_ensemble):
     a, b = read_result(tmp_path / "full.h5"), read_result(tmp_path / "part.h5")
     same_ensemble(a, b)
     assert np.array_equal(a.tracers["samples"], b.tracers["samples"], equal_nan=True)
+    assert len(a.run["b_p_by_realization"]) == 4
+    assert np.array_equal(a.run["b_p_by_realization"], b.run["b_p_by_realization"])
 
 
 def test_no_tracers_by_default_and_same_walk():
@@ -265,6 +267,12 @@ def test_cli_run_with_tracers_prints_diffusion_and_draws(run_cli, tmp_path):
     info = json.loads(run_cli("info", "t.h5", "--json", cwd=tmp_path).stdout)["tracers"]
     assert info["b_p"] == b_p or abs(info["b_p"] / b_p - 1) < 1e-3
     assert info["tracers"] == round(0.7 * 30 * 36 / (np.pi / 4)) and info["samples"] == 51
+    # b_p and its error come from the spread of the realizations' own fits
+    assert "mean and s.e. over 2 realizations" in line and info["b_p_realizations"] == 2
+    each = read_result(tmp_path / "t.h5").run["b_p_by_realization"]
+    assert len(each) == 2 and np.isclose(info["b_p"], each.mean(), rtol=1e-12)
+    assert np.isclose(info["b_p_sem"], each.std(ddof=1) / np.sqrt(2), rtol=1e-12)
+    assert np.isclose(info["peclet_number_sem"], info["b_p_sem"] / info["b_p"] ** 2)
 
 
 def test_random_starts_say_b_p_is_not_measured(run_cli, tmp_path):
@@ -283,6 +291,7 @@ def test_merge_keeps_the_first_files_trajectories(tmp_path):
     merge_files([tmp_path / "a.h5", tmp_path / "b.h5"], tmp_path / "ab.h5")
     a, ab = read_result(tmp_path / "a.h5"), read_result(tmp_path / "ab.h5")
     assert int(ab.attrs["realizations"]) == 4 and ab.run["tracers"] == 4 * 300
+    assert len(ab.run["b_p_by_realization"]) == 4
     assert np.array_equal(a.tracers["samples"], ab.tracers["samples"], equal_nan=True)
 
 
