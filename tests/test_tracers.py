@@ -298,11 +298,16 @@ def test_merge_keeps_the_first_files_trajectories(tmp_path):
 def test_diffusion_length_near_the_one_hit_estimate():
     """b_p against its estimate: a tracer hit by a step moves by −w ΔR, so per hit
     Var δx = w² L² and the mean fall is w L, and b_p = Var / (2 fall) = w L / 2 (uniform w).
-    Walls (which bound δx) and the converging flow are left out of the estimate: measured
-    about 11 % below it in the default silo; the band is 25 %."""
+    Walls (which bound δx) and the converging flow are left out of the estimate, so the
+    band is a modelling one, 25 %; b_p is the mean over 8 realizations of the first
+    sixth of the drainage, measured (32 realizations) 6 % above the estimate, and its
+    standard error from their spread is small enough for the band to mean something."""
     cfg = config.load(assignments=["tracers.packing_fraction=0.8", "run.spots=3000",
                                    "tracers.sample_interval=30"])
     g = make_geometry(cfg)
-    summary = g.tracer_summary(g.walk(np.random.default_rng(8), 3000).tracers)
+    each = [g.realization_scalars(g.walk(np.random.default_rng(k), 3000))["b_p"]
+            for k in range(8)]
+    mean, sem = np.mean(each), np.std(each, ddof=1) / np.sqrt(len(each))
     estimate = g.tracers.influence.peak * g.step / 2
-    assert 0.75 * estimate < summary["b_p"] < 1.0 * estimate, (summary["b_p"], estimate)
+    assert sem < 0.05 * mean
+    assert abs(mean / estimate - 1) < 0.25, (mean, sem, estimate)
