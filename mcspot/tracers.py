@@ -21,7 +21,9 @@ from . import kernels
 GAUSSIAN_SIGMA = 0.5        # σ / R_s of the truncated Gaussian
 FIT_FALL = 0.2             # b_p is fitted over falls up to this fraction of the silo height
 SKIN = 0.2                 # a tracer leaves its sorted slot when it has moved SKIN · R_s
-CELLS_PER_REACH = 2        # cells of (1 + SKIN) R_s / 2
+COLUMNS_PER_REACH = 2      # cells (1 + SKIN) R_s / 2 wide ...
+ROWS_PER_REACH = 8         # ... and (1 + SKIN) R_s / 8 tall: a column's run of slots is one
+                           # read, so short cells only trim its ends
 LOOSE = 32                 # tracers out of their slots before all are sorted again
 
 
@@ -163,27 +165,26 @@ def initial_positions_annulus(rng: np.random.Generator, n: int, start: str, r_in
     return x[keep].copy(), y[keep].copy()
 
 
-def cell_list(x_lo: float, x_hi: float, z_lo: float, z_hi: float, size: float):
-    """Square cells of side h >= ``size`` covering [x_lo, x_hi] × [z_lo, z_hi]:
-    (x0, z0, h, ncx, ncz)."""
-    ncx = max(1, int((x_hi - x_lo) // size))
-    ncz = max(1, int((z_hi - z_lo) // size))
-    h = max((x_hi - x_lo) / ncx, (z_hi - z_lo) / ncz)
-    return x_lo, z_lo, h, ncx, ncz
+def cell_list(x_lo: float, x_hi: float, z_lo: float, z_hi: float, hx: float, hz: float):
+    """Cells of at least hx × hz covering [x_lo, x_hi] × [z_lo, z_hi]: (x0, z0, hx, hz, ncx,
+    ncz)."""
+    ncx = max(1, int((x_hi - x_lo) // hx))
+    ncz = max(1, int((z_hi - z_lo) // hz))
+    return x_lo, z_lo, (x_hi - x_lo) / ncx, (z_hi - z_lo) / ncz, ncx, ncz
 
 
 def sorted_cells(tx: np.ndarray, tz: np.ndarray, exit_step: np.ndarray, bounds, radius: float,
-                 skin: float = SKIN, per_reach: int = CELLS_PER_REACH,
-                 loose: int = LOOSE) -> tuple:
+                 skin: float = SKIN, columns: int = COLUMNS_PER_REACH,
+                 rows: int = ROWS_PER_REACH, loose: int = LOOSE) -> tuple:
     """The kernels' sorted cells (``kernels.tracers``) over ``bounds`` = (x_lo, x_hi, z_lo,
     z_hi), sorted from the tracers' positions: a search reach of (1 + skin) R_s, cells of
-    side at least reach / per_reach, room for ``loose`` tracers out of their slots."""
+    at least reach / columns × reach / rows, room for ``loose`` tracers out of their slots."""
     reach = (1.0 + skin) * radius
-    x0, z0, h, ncx, ncz = cell_list(*bounds, reach / per_reach)
+    x0, z0, hx, hz, ncx, ncz = cell_list(*bounds, reach / columns, reach / rows)
     n = len(tx)
     cells = (np.empty(n, dtype=np.int64), *(np.empty(n) for _ in range(4)),
-             np.zeros(ncx * ncz + 1, dtype=np.int64), float(x0), float(z0), float(h), ncx, ncz,
-             float(reach), np.zeros(loose + 1, dtype=np.int64))
+             np.zeros(ncx * ncz + 1, dtype=np.int64), float(x0), float(z0), float(hx), ncx, ncz,
+             float(reach), np.zeros(loose + 1, dtype=np.int64), float(hz))
     kernels.build_cells(tx, tz, exit_step, cells)
     return cells
 
@@ -195,7 +196,7 @@ def no_tracers() -> tuple:
     index = np.empty(0, dtype=np.int64)
     return ((none, none, index),
             (index, none, none, none, none, np.zeros(2, dtype=np.int64), 0.0, 0.0, 1.0, 1, 1,
-             1.0, np.zeros(2, dtype=np.int64)), (0, 1.0, 0.0, 1.0), np.zeros((1, 1, 2)),
+             1.0, np.zeros(2, dtype=np.int64), 1.0), (0, 1.0, 0.0, 1.0), np.zeros((1, 1, 2)),
             np.empty((0, 0, 2)), 1)
 
 

@@ -54,23 +54,20 @@ def influence_field(kind, r2, radius2, w0, inv_two_sigma2):
 
 
 @kernel
-def cell_index(x, z, x0, z0, inv_h, ncx, ncz):
-    return bin_index(x, x0, inv_h, ncx) * ncz + bin_index(z, z0, inv_h, ncz)
-
-
-@kernel
 def build_cells(tx, tz, exit_step, cells):
     """Sort the tracers still inside by cell (counting sort), from ``tx``, ``tz``; the
     loose list is emptied."""
-    order, sx, sz, bx, bz, start, x0, z0, h, ncx, ncz, reach, loose = cells
-    inv_h = 1.0 / h
+    order, sx, sz, bx, bz, start, x0, z0, hx, ncx, ncz, reach, loose, hz = cells
+    inv_hx = 1.0 / hx
+    inv_hz = 1.0 / hz
     start[:] = 0
     loose[0] = 0
     n = tx.shape[0]
     key = np.empty(n, dtype=np.int64)
     for i in range(n):
         if exit_step[i] < 0:
-            key[i] = cell_index(tx[i], tz[i], x0, z0, inv_h, ncx, ncz)
+            key[i] = (bin_index(tx[i], x0, inv_hx, ncx) * ncz
+                      + bin_index(tz[i], z0, inv_hz, ncz))
             start[key[i] + 1] += 1
     for c in range(ncx * ncz):
         start[c + 1] += start[c]
@@ -109,13 +106,13 @@ def column_slots(a, mx, mz, cells):
     """The slots of column a in the cells that meet the reach disk around (mx, mz):
     (first, end), empty if none."""
     start, x0, z0, h, ncz, reach = cells[5], cells[6], cells[7], cells[8], cells[10], cells[11]
-    inv_h = 1.0 / h
+    inv_hz = 1.0 / cells[13]
     gap = max(0.0, max(x0 + a * h - mx, mx - (x0 + (a + 1) * h)))
     if gap > reach:
         return 0, 0
     half = np.sqrt(reach * reach - gap * gap)
-    return (start[a * ncz + bin_index(mz - half, z0, inv_h, ncz)],
-            start[a * ncz + bin_index(mz + half, z0, inv_h, ncz) + 1])
+    return (start[a * ncz + bin_index(mz - half, z0, inv_hz, ncz)],
+            start[a * ncz + bin_index(mz + half, z0, inv_hz, ncz) + 1])
 
 
 @inline_kernel
@@ -162,7 +159,7 @@ def box_tracer_move(x, z, w, dx, dz, x_left, x_right, z_bottom, z_top, exit_lo, 
     return x, z, False
 
 
-@kernel
+@inline_kernel
 def move_tracers(mx, mz, dx, dz, kind, radius, w0, inv_two_sigma2, tx, tz, exit_step,
                  cells, x_left, x_right, z_bottom, z_top, exit_lo, exit_hi, step_index,
                  tsums, bins_x0, bins_z0, inv_hx, inv_hz):
@@ -267,7 +264,7 @@ def annulus_tracer_move(x, y, w, dx, dy, r_in, r_out, tsums, bins_r0, inv_hr, ht
     return x, y
 
 
-@kernel
+@inline_kernel
 def move_tracers_annulus(mx, my, dx, dy, kind, radius, w0, inv_two_sigma2, tx, ty, exit_step,
                          cells, r_in, r_out, tsums, bins_r0, inv_hr, htheta):
     """Move the tracers near credit point (mx, my) by −w ΔR for the step ΔR = (dx, dy)
