@@ -5,7 +5,7 @@
   with their stress-field lookup, and the linear split-bottom cell's 3D walk; each beside its plain-NumPy reference
   (``mcspot.reference``) and a loop that only draws the same random numbers
   (``mcspot.kernels.bench``), as ratios.
-- Tracer updates per second of the silo walk with tracers (cell lists), beside the
+- Tracer updates per second of the silo walk with tracers (sorted cells), beside the
   plain-NumPy tracer walk (``mcspot.reference.walk_box_tracers``: the same walk one spot at
   a time, every tracer's distance computed at every step), and the time the tracers add to
   the plain walk.
@@ -233,7 +233,7 @@ def format_bench(r: dict) -> str:
     lines += [f"tracers: silo, {t['tracers']} tracers, one core, {t['spots']} spots "
               f"({t['numpy_spots']} for NumPy)",
               f"  {'implementation':<34}{'M updates/s':>15}  ratio",
-              f"  {'numba walk with cell lists':<34}{rates['numba'] / 1e6:>15.2f}  1",
+              f"  {'numba walk with sorted cells':<34}{rates['numba'] / 1e6:>15.2f}  1",
               f"  {'plain-NumPy reference':<34}{rates['numpy'] / 1e6:>15.2f}  "
               f"kernel is {t['numba_over_numpy']:.0f}x faster",
               f"  tracer updates take {100 * t['tracer_share_of_time']:.0f} % of the walk's time"

@@ -7,7 +7,7 @@ import pytest
 
 from mcspot import config, kernels
 from mcspot.compare import compare
-from mcspot.ensemble import run_realization
+from mcspot.ensemble import realization_seed, run_realization
 from mcspot.geometry import make_geometry
 from mcspot.io import read_result
 from mcspot.run import run
@@ -15,11 +15,58 @@ from mcspot.tracers import Influence, initial_positions_annulus, sorted_cells
 
 COUETTE = ["geometry.kind=couette", "grid.spacing=1", "couette.burn_in=10", "couette.steps=100",
            "walk.substeps=4", "tracers.initial=random", "run.workers=1", "run.seed=11",
-           "compare.min_visits=200"]
+           "compare.min_visits=200", "compare.exclude_walls=1.5"]   # 3 sub-step lengths
 
 
 def _cfg(*extra):
     return config.load(assignments=COUETTE + list(extra))
+
+
+def _displacements(samples, edges):
+    """One realization's mean radial and azimuthal (r Δθ) displacement between successive
+    trajectory samples, of the tracers starting each sample interval in each radial bin
+    of ``edges``: (radial, azimuthal), one value per bin."""
+    x, y = samples[..., 0], samples[..., 1]
+    r, theta = np.hypot(x, y), np.arctan2(y, x)
+    dr = (r[1:] - r[:-1]).ravel()
+    dt = (np.angle(np.exp(1j * (theta[1:] - theta[:-1]))) * r[:-1]).ravel()
+    idx = np.digitize(r[:-1].ravel(), edges) - 1
+    ok = (idx >= 0) & (idx < len(edges) - 1)
+    n = np.bincount(idx[ok], minlength=len(edges) - 1)
+    return np.bincount(idx[ok], dr[ok], len(n)) / n, np.bincount(idx[ok], dt[ok], len(n)) / n
+
+
+def test_tracers_do_not_drift_radially_away_from_walls_and_the_test_has_power():
+    """In the closed cell no grain crosses a circle on average. From the trajectories of
+    each realization: the mean radial displacement per sample interval of the tracers that
+    start it at least R_s beyond the wall layer (3 sub-step lengths) of the inner wall,
+    averaged over six 1 d bins there; over 20
+    realizations its mean is zero to its standard error (|z| < 4). Power: a radial drift of
+    3 % of the azimuthal displacement on the same bins would stand at more than 4 standard
+    errors, and the same statistic over the first R_s next to the inner wall sees the
+    inward push there (|z| > 6: ŵ reaches the wall layer, where the credited u_r is
+    inward).
+
+    (The per-kick field ``tracer_velocity_r`` on such bins shows an inward offset of about
+    1 % of the azimuthal speed at higher precision; see docs/physics.md §7.)"""
+    cfg = _cfg("tracers.count=3000", "run.spots=600", "tracers.sample_interval=20")
+    g = make_geometry(cfg)
+    margin = 3 * g.step / np.sqrt(g.substeps) + g.tracers.influence.radius
+    away = np.arange(g.inner_radius + margin, g.inner_radius + margin + 6.01, 1.0)
+    wall = np.array([g.inner_radius, g.inner_radius + g.tracers.influence.radius])
+    stats = {"r": [], "theta": [], "wall": []}
+    for k in range(20):
+        t = g.walk(np.random.default_rng(realization_seed(cfg.run.seed, k)), 600).tracers
+        radial, azimuthal = _displacements(t.samples, away)
+        stats["r"].append(radial.mean())
+        stats["theta"].append(azimuthal.mean())
+        stats["wall"].append(_displacements(t.samples, wall)[0][0])
+    mean = {k: np.mean(v) for k, v in stats.items()}
+    sem = {k: np.std(v, ddof=1) / np.sqrt(len(v)) for k, v in stats.items()}
+    assert abs(mean["r"] / sem["r"]) < 4, (mean, sem)
+    assert mean["theta"] / sem["theta"] > 20
+    assert 0.03 * mean["theta"] > 4 * sem["r"], (mean, sem)
+    assert abs(mean["wall"] / sem["wall"]) > 6, (mean, sem)
 
 
 def _aggregate(fields, name, rows):
@@ -27,14 +74,15 @@ def _aggregate(fields, name, rows):
     return float(fields[name][rows].mean())
 
 
-def test_tracer_radial_drift_is_zero_away_from_walls_and_the_test_has_power():
-    """In the closed cell no grain crosses a circle on average, and the tracer radial
-    velocity ŵ * u_r vanishes where ŵ does not reach the bare field's wall layers. Per
-    realization the tracer u_r is averaged over the bins at least L + R_s from both walls
-    (and visited); the mean over realizations is zero to its standard error (|z| < 4).
-    Power: the same statistic for u_θ is large and agrees with the smoothed continuum, and
-    the same statistic over the bins next to the inner wall, where ŵ reaches the wall
-    layer of the credited u_r, detects that layer's drift."""
+def test_tracer_velocity_fields_away_from_walls():
+    """The per-kick tracer velocity field, per realization averaged over θ and the bins at
+    least R_s beyond both wall layers (``comparison_mask``): its azimuthal part agrees with the smoothed continuum u_θ
+    (scaled by the bare Monte Carlo's amplitude, which the continuum leaves open,
+    docs/physics.md §5) to 4 standard errors; and over the bins next to the inner wall,
+    where ŵ reaches the wall layer of the credited u_r, the radial part is clearly nonzero.
+    (Away from the walls its radial part has an inward offset of order w, about 1 % of the
+    azimuthal part, that the trajectories do not show: docs/physics.md §7. The radial drift
+    test is the one on trajectories above.)"""
     cfg = _cfg("tracers.count=3000", "run.spots=300")
     g = make_geometry(cfg)
     n = 14
@@ -46,25 +94,17 @@ def test_tracer_radial_drift_is_zero_away_from_walls_and_the_test_has_power():
                            g.grid.shape)
     assert away.sum() >= 5
     values = {key: np.array([_aggregate(x.fields, name, rows) for x in reals])
-              for key, name, rows in (("r", "tracer_velocity_r", away),
-                                      ("theta", "tracer_velocity_theta", away),
+              for key, name, rows in (("theta", "tracer_velocity_theta", away),
                                       ("bare", "velocity_theta", away),
                                       ("wall_r", "tracer_velocity_r", wall))}
     mean = {k: v.mean() for k, v in values.items()}
     sem = {k: v.std(ddof=1) / np.sqrt(n) for k, v in values.items()}
-    z_r = mean["r"] / sem["r"]
-    print({k: (mean[k], sem[k]) for k in mean}, "z_r", z_r)
-    assert abs(z_r) < 4, (mean["r"], sem["r"])
-    # the continuum fixes u_θ up to the amplitude of the outer solution (docs/physics.md
-    # §5): take it from the bare Monte Carlo u_θ on the same bins
     continuum, _ = g.continuum()
     amplitude = mean["bare"] / continuum["velocity_theta"][away].mean()
     expected = amplitude * continuum["tracer_velocity_theta"][away].mean()
     tolerance = 4 * np.hypot(sem["theta"], expected * sem["bare"] / mean["bare"])
     assert mean["theta"] / sem["theta"] > 20
     assert abs(mean["theta"] - expected) < tolerance, (mean["theta"], expected, tolerance)
-    # a radial drift of 3 % of the azimuthal speed would stand out at more than 4 s.e.
-    assert 0.03 * mean["theta"] > 4 * sem["r"]
     assert abs(mean["wall_r"] / sem["wall_r"]) > 6, (mean["wall_r"], sem["wall_r"])
 
 
