@@ -17,9 +17,10 @@ slower: the tracers above the orifice are moved by nearly every spot.)
 Tracer state, as arrays: positions ``tx``, ``tz`` (in tracer order; up to date for loose
 and discharged tracers, and for the others after ``sync_positions``), ``exit_step`` (−1
 while inside, else the global spot step at which the tracer left through the orifice). The
-sorted cells, ``cells`` = (order, sx, sz, bx, bz, start, x0, z0, h, ncx, ncz, reach, loose):
-slot j holds tracer order[j] at (sx[j], sz[j]), sorted there from (bx[j], bz[j]) (a slot
-left by its tracer holds +inf); the slots of cell c are start[c] .. start[c+1] − 1
+sorted cells, ``cells`` = (order, sx, sz, bx, bz, start, x0, z0, hx, ncx, ncz, reach, loose,
+hz): slot j holds tracer order[j] at (sx[j], sz[j]), sorted there from (bx[j], bz[j]) (a
+slot left by its tracer holds +inf); cells of hx × hz from (x0, z0), cell (a, b) = a·ncz + b,
+so a column a is one run of slots; the slots of cell c are start[c] .. start[c+1] − 1
 (start[ncx·ncz]: how many there are); reach = R + s; loose[0] is the number of loose
 tracers, loose[1 ..] their indices.
 """
