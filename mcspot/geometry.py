@@ -7,11 +7,13 @@ A geometry is built from a ``Config`` (``from_config``) and offers:
 - ``grid``: the bins (``mcspot.grid.Grid``);
 - ``walk(rng, n_spots)``: one realization's kernel sums, with ``occupancy`` (credits per bin);
 - ``counters(sums)``: whole-number tallies (``spot_steps`` among them), summed over realizations;
+- ``realization_scalars(sums)``: numbers kept per realization (name → float, e.g. b_p);
 - ``fields(sums)``: that realization's estimate of each of ``FIELDS``;
 - ``continuum(refine)``: (continuum fields on ``grid``, refinement used);
 - ``NUISANCE`` and ``nuisance_response(refine)``: the name of the one constant the continuum
   limit leaves open (docs/physics.md §5) and field → ∂field/∂(that constant);
-- ``comparison_mask(compare)``: bins that ``compare`` uses, given the [compare] config,
+- ``comparison_mask(compare, field)``: bins that ``compare`` uses for ``field`` ("": any),
+  given the [compare] config,
   and ``comparison_region(compare)``: those bins in words;
 - ``analysis(fields, continuum)``: geometry-specific numbers for ``compare`` and ``info``
   (e.g. the Couette decay length), a JSON-ready dict, also stored as ``/analysis``;

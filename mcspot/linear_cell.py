@@ -136,6 +136,10 @@ class LinearSplitBottom:
         return ClosedCellSums.from_kernel(sums, n_spots, steps, self.substeps)
 
     @staticmethod
+    def realization_scalars(sums) -> dict[str, float]:
+        return {}
+
+    @staticmethod
     def counters(sums: ClosedCellSums) -> dict[str, int]:
         return sums.counters()
 
@@ -146,7 +150,7 @@ class LinearSplitBottom:
                 "velocity_y": -scale * sums.flux[..., 1],
                 "velocity_z": -scale * sums.flux[..., 2]}
 
-    def comparison_mask(self, compare) -> np.ndarray:
+    def comparison_mask(self, compare, field: str = "") -> np.ndarray:
         """Bins whose centres lie at least ``exclude_walls`` L from the surface, where the
         density sits (the wall layer the continuum does not resolve)."""
         keep = self.grid.z <= self.height - compare.exclude_walls * self.step

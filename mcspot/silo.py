@@ -20,6 +20,7 @@ from .config import Config
 from .continuum import (automatic_refinement, kinematic_velocity_z, segment_overlap,
                         solve_box_fokker_planck)
 from .grid import Grid
+from .tracers import TracerRun, TracerSetup
 
 FIELDS = {
     "spot_density": ("1/d^2", "spots per unit area, spots injected at the discharge rate"),
@@ -31,26 +32,6 @@ TRACER_FIELDS = {
                           "(so: velocity_x smoothed by the normalised influence function)"),
     "tracer_velocity_z": ("d/step", "tracer velocity, z component, in the units of velocity_z"),
 }
-
-
-@dataclass(frozen=True)
-class TracerSetup:
-    """The tracers of a silo run (``[spot]`` influence and ``[tracers]``)."""
-    influence: tr.Influence
-    count: int
-    initial: str
-    sample_interval: int
-
-
-@dataclass(frozen=True)
-class TracerRun:
-    """What one realization's tracers did: positions sampled every ``sample_interval``
-    spots (NaN once discharged), the exit step of each (−1: still inside), and the
-    displacement sums per bin (of the position before each move)."""
-    samples: np.ndarray
-    exit_step: np.ndarray
-    flux: np.ndarray
-    updates: int
 
 
 @dataclass(frozen=True)
@@ -141,26 +122,14 @@ class Silo:
                                stuck, steps, run)
 
     def _tracer_state(self, rng, n_spots):
-        """The kernel's tracer arguments: empty arrays when there are no tracers."""
+        """The kernel's tracer arguments (``tracers.no_tracers()`` when there are none)."""
         t = self.tracers
         if not t:
-            none = np.empty(0)
-            index = np.empty(0, dtype=np.int64)
-            return ((none, none, index, index),
-                    (np.full(1, -1, dtype=np.int64), index, index, index, 0.0, 0.0, 1.0, 1, 1),
-                    (0, 1.0, 0.0, 1.0), np.zeros((1, 1, 2)), np.empty((0, 0, 2)), 1)
+            return tr.no_tracers()
         tx, tz = tr.initial_positions(rng, t.count, t.initial, self.x_left, self.x_right,
                                       self.height)
-        exit_step = np.full(t.count, -1, dtype=np.int64)
-        x0, z0, h, ncx, ncz = tr.cell_list(self.x_left, self.x_right, self.height,
-                                           t.influence.radius)
-        head = np.empty(ncx * ncz, dtype=np.int64)
-        nxt, prv, cell = (np.empty(t.count, dtype=np.int64) for _ in range(3))
-        kernels.build_cells(tx, tz, exit_step, x0, z0, h, ncx, ncz, head, nxt, prv, cell)
-        samples = np.full((-(-n_spots // t.sample_interval) + 1, t.count, 2), np.nan)
-        return ((tx, tz, exit_step, np.empty(t.count, dtype=np.int64)),
-                (head, nxt, prv, cell, x0, z0, h, ncx, ncz), t.influence.kernel_args(),
-                np.zeros((*self.grid.shape, 2)), samples, t.sample_interval)
+        return tr.tracer_arguments(t, tx, tz, (self.x_left, self.x_right, 0.0, self.height),
+                                   self.grid.shape, n_spots)
 
     @staticmethod
     def counters(sums: RealizationSums) -> dict[str, int]:
@@ -258,7 +227,7 @@ class Silo:
         return kinematic_velocity_z(x, z, self.orifice_lo, self.orifice_hi, self.step / 2.0,
                                     self.discharge, self.x_left, self.x_right)
 
-    def comparison_mask(self, compare) -> np.ndarray:
+    def comparison_mask(self, compare, field: str = "") -> np.ndarray:
         """Bins whose centres lie at least ``exclude_bottom`` L above the bottom and
         ``exclude_top`` L below the absorbing free surface (``compare``: the [compare] config)."""
         z = self.grid.z
@@ -274,23 +243,42 @@ class Silo:
     def analysis(self, fields: dict, continuum: dict) -> dict:
         return {}
 
-    def tracer_summary(self, run: TracerRun) -> dict:
-        """What the result file keeps of the first realization's tracers: trajectories,
-        discharge steps, and the horizontal dispersion against distance fallen with b_p."""
+    def dispersion(self, samples: np.ndarray):
+        """One realization's horizontal dispersion against distance fallen, from mirror
+        pairs (none without a centred orifice or with random starts), and its fit b_p:
+        (fall, value, sem, count, b_p, b_p_sem)."""
         t = self.tracers
-        step = np.arange(run.samples.shape[0], dtype=np.int64) * t.sample_interval
         centre = 0.5 * (self.orifice_lo + self.orifice_hi)
         if abs(centre) > 1e-12:         # the mirror pairs need a symmetric silo
-            pair = np.full(run.samples.shape[1], -1, dtype=np.int64)
+            pair = np.full(samples.shape[1], -1, dtype=np.int64)
         else:
-            pair = tr.mirror_pairs(run.samples[0, :, 0], run.samples[0, :, 1], 0.0,
+            pair = tr.mirror_pairs(samples[0, :, 0], samples[0, :, 1], 0.0,
                                    2.0 * t.influence.radius)
-        fall, value, sem, count = tr.msd_against_fall(run.samples, pair,
+        fall, value, sem, count = tr.msd_against_fall(samples, pair,
                                                       np.arange(0.0, self.height + 1.0, 1.0))
-        fit_fall = tr.FIT_FALL * self.height
-        b_p, b_p_sem = tr.diffusion_length(fall, value, sem, count, fit_fall)
+        b_p, b_p_sem = tr.diffusion_length(fall, value, sem, count, tr.FIT_FALL * self.height)
+        return fall, value, sem, count, b_p, b_p_sem
+
+    def realization_scalars(self, sums: RealizationSums) -> dict[str, float]:
+        """Per-realization numbers kept for every realization: b_p, where tracers give it."""
+        if sums.tracers is None:
+            return {}
+        return {"b_p": float(self.dispersion(sums.tracers.samples)[4])}
+
+    def tracer_summary(self, run: TracerRun, b_p_values=()) -> dict:
+        """What the result file keeps of the first realization's tracers: trajectories,
+        discharge steps, and the horizontal dispersion against distance fallen; b_p is the
+        mean of the per-realization values ``b_p_values`` with its standard error over
+        realizations where at least two are finite, else the first realization's fit with
+        its (optimistic) error."""
+        t = self.tracers
+        step = np.arange(run.samples.shape[0], dtype=np.int64) * t.sample_interval
+        fall, value, sem, count, first, first_sem = self.dispersion(run.samples)
+        b_p, b_p_sem, n = tr.mean_over_realizations(b_p_values, first, first_sem)
         return {"samples": run.samples, "exit_step": run.exit_step, "step": step,
                 "time": step / self.discharge, "edges": [self.width, self.height],
                 "origin": [self.x_left, 0.0],
                 "dispersion": {"fall": fall, "value": value, "sem": sem, "count": count},
-                "b_p": b_p, "b_p_sem": b_p_sem, "fit_fall": fit_fall}
+                "b_p": b_p, "b_p_sem": b_p_sem, "b_p_realizations": n,
+                "b_p_first_realization": first, "b_p_first_realization_sem": first_sem,
+                "fit_fall": tr.FIT_FALL * self.height}

@@ -328,6 +328,10 @@ class SplitBottom:
                                self.substeps)
 
     @staticmethod
+    def realization_scalars(sums) -> dict[str, float]:
+        return {}
+
+    @staticmethod
     def counters(sums: SplitBottomSums) -> dict[str, int]:
         return {"spots": sums.injected, "spots_exited": sums.exited, "spots_stuck": sums.stuck,
                 "spot_steps": sums.steps, "walk_parts": sums.steps * sums.substeps}
@@ -352,7 +356,7 @@ class SplitBottom:
         """L/√n: the size of one part of a spot step."""
         return self.step / math.sqrt(self.substeps)
 
-    def comparison_mask(self, compare) -> np.ndarray:
+    def comparison_mask(self, compare, field: str = "") -> np.ndarray:
         """Bins with centres ``exclude_bottom`` L above the bottom to ``exclude_top`` L below
         the surface, and at least ``exclude_boundary`` part lengths (L/√n) from R_b(z): there
         the drift jumps, and parts that cross it smear the credited displacement over a part

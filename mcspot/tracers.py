@@ -20,7 +20,11 @@ from . import kernels
 
 GAUSSIAN_SIGMA = 0.5        # σ / R_s of the truncated Gaussian
 FIT_FALL = 0.2             # b_p is fitted over falls up to this fraction of the silo height
-CELLS_PER_RADIUS = 1        # cells of R_s: finer cells (R_s/2, R_s/3) scan less area but measured slower
+SKIN = 0.2                 # a tracer leaves its sorted slot when it has moved SKIN · R_s
+COLUMNS_PER_REACH = 2      # cells (1 + SKIN) R_s / 2 wide ...
+ROWS_PER_REACH = 8         # ... and (1 + SKIN) R_s / 8 tall: a column's run of slots is one
+                           # read, so short cells only trim its ends
+LOOSE = 32                 # tracers out of their slots before all are sorted again
 
 
 @dataclass(frozen=True)
@@ -70,11 +74,58 @@ class Influence:
         return w.reshape(2 * nx + 1, oversample, 2 * nz + 1, oversample).sum(axis=(1, 3))
 
 
+@dataclass(frozen=True)
+class TracerSetup:
+    """The tracers of a run (``[spot]`` influence and ``[tracers]``)."""
+    influence: Influence
+    count: int
+    initial: str
+    sample_interval: int
+
+
+@dataclass(frozen=True)
+class TracerRun:
+    """What one realization's tracers did: positions sampled every ``sample_interval``
+    spots (NaN once discharged), the exit step of each (−1: still inside), and the
+    displacement sums per bin (of the position before each move)."""
+    samples: np.ndarray
+    exit_step: np.ndarray
+    flux: np.ndarray
+    updates: int
+
+
 def smooth(values: np.ndarray, stencil: np.ndarray) -> np.ndarray:
     """Cell values convolved with a cell stencil; zero outside the cells (no spots credit
     there, since credit points are folded inside)."""
     from scipy.signal import fftconvolve
     return fftconvolve(values, stencil, mode="same")
+
+
+def smooth_azimuthal(influence: Influence, radii: np.ndarray, profile_r: np.ndarray,
+                     profile_u: np.ndarray, r_in: float, r_out: float, nodes: int = 128,
+                     angles: int = 256) -> np.ndarray:
+    """The θ̂ component at each of ``radii`` of ŵ * (u_θ(r) θ̂), u_θ given on ``profile_r``
+    (linear interpolation), zero outside r_in < r < r_out (no credit point lies there).
+
+    At p = (r, 0), θ̂(p) = ŷ and θ̂(q)·ŷ = q_x/|q|; the radial component vanishes by the
+    mirror symmetry y → −y. Quadrature over the disk |q − p| < R_s: Gauss-Legendre in the
+    distance, the periodic trapezoid rule in the angle."""
+    g, gw = np.polynomial.legendre.leggauss(nodes)
+    s = 0.5 * influence.radius * (g + 1.0)
+    a = 2.0 * np.pi * (np.arange(angles) + 0.5) / angles
+    weight = (influence(s * s) * influence.packing_fraction / influence.free_volume
+              * s * 0.5 * influence.radius * gw * (2.0 * np.pi / angles))
+    sx = (s[:, None] * np.cos(a)[None, :]).ravel()
+    sy = (s[:, None] * np.sin(a)[None, :]).ravel()
+    weight = np.repeat(weight, angles)
+    out = np.empty(len(radii))
+    for k, r in enumerate(radii):
+        qx = r + sx
+        q = np.hypot(qx, sy)
+        inside = (q > r_in) & (q < r_out)
+        u = np.interp(q, profile_r, profile_u)
+        out[k] = np.sum(weight * inside * u * qx / q)
+    return out
 
 
 def initial_positions(rng: np.random.Generator, n: int, start: str, x_left: float,
@@ -90,13 +141,74 @@ def initial_positions(rng: np.random.Generator, n: int, start: str, x_left: floa
     return x_left + (k % nx + 0.5) * width / nx, (k // nx + 0.5) * height / nz
 
 
-def cell_list(x_left: float, x_right: float, height: float, radius: float,
-              per_radius: int = CELLS_PER_RADIUS):
-    """Cells of the neighbour search: (x0, z0, h, ncx, ncz), with h >= R_s / per_radius."""
-    ncx = max(1, int((x_right - x_left) * per_radius // radius))
-    ncz = max(1, int(height * per_radius // radius))
-    h = max((x_right - x_left) / ncx, height / ncz)
-    return x_left, 0.0, h, ncx, ncz
+def initial_positions_annulus(rng: np.random.Generator, n: int, start: str, r_in: float,
+                              r_out: float) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` tracers in the annulus r_in < r < r_out: uniform at random, or the points of a
+    square lattice (cell centres, spacing about √(area/n), shrunk until at least n fall
+    inside) with the surplus dropped at evenly spaced places of the row-by-row order."""
+    if start == "random":
+        r = np.sqrt(r_in ** 2 + rng.random(n) * (r_out ** 2 - r_in ** 2))
+        theta = 2.0 * np.pi * rng.random(n)
+        return r * np.cos(theta), r * np.sin(theta)
+    h = np.sqrt(np.pi * (r_out ** 2 - r_in ** 2) / n)
+    while True:
+        m = int(np.ceil(r_out / h))
+        c = (np.arange(-m, m) + 0.5) * h
+        x, y = (a.ravel() for a in np.meshgrid(c, c, indexing="ij"))
+        r2 = x * x + y * y
+        inside = (r2 > r_in ** 2) & (r2 < r_out ** 2)
+        if inside.sum() >= n:
+            break
+        h *= 0.999
+    x, y = x[inside], y[inside]
+    keep = np.round(np.linspace(0, len(x) - 1, n)).astype(np.int64)
+    return x[keep].copy(), y[keep].copy()
+
+
+def cell_list(x_lo: float, x_hi: float, z_lo: float, z_hi: float, hx: float, hz: float):
+    """Cells of at least hx × hz covering [x_lo, x_hi] × [z_lo, z_hi]: (x0, z0, hx, hz, ncx,
+    ncz)."""
+    ncx = max(1, int((x_hi - x_lo) // hx))
+    ncz = max(1, int((z_hi - z_lo) // hz))
+    return x_lo, z_lo, (x_hi - x_lo) / ncx, (z_hi - z_lo) / ncz, ncx, ncz
+
+
+def sorted_cells(tx: np.ndarray, tz: np.ndarray, exit_step: np.ndarray, bounds, radius: float,
+                 skin: float = SKIN, columns: int = COLUMNS_PER_REACH,
+                 rows: int = ROWS_PER_REACH, loose: int = LOOSE) -> tuple:
+    """The kernels' sorted cells (``kernels.tracers``) over ``bounds`` = (x_lo, x_hi, z_lo,
+    z_hi), sorted from the tracers' positions: a search reach of (1 + skin) R_s, cells of
+    at least reach / columns × reach / rows, room for ``loose`` tracers out of their slots."""
+    reach = (1.0 + skin) * radius
+    x0, z0, hx, hz, ncx, ncz = cell_list(*bounds, reach / columns, reach / rows)
+    n = len(tx)
+    cells = (np.empty(n, dtype=np.int64), *(np.empty(n) for _ in range(4)),
+             np.zeros(ncx * ncz + 1, dtype=np.int64), float(x0), float(z0), float(hx), ncx, ncz,
+             float(reach), np.zeros(loose + 1, dtype=np.int64), float(hz))
+    kernels.build_cells(tx, tz, exit_step, cells)
+    return cells
+
+
+def no_tracers() -> tuple:
+    """The kernels' tracer arguments of a walk without tracers: (tracers, cells, influence,
+    tsums, samples, sample_interval)."""
+    none = np.empty(0)
+    index = np.empty(0, dtype=np.int64)
+    return ((none, none, index),
+            (index, none, none, none, none, np.zeros(2, dtype=np.int64), 0.0, 0.0, 1.0, 1, 1,
+             1.0, np.zeros(2, dtype=np.int64), 1.0), (0, 1.0, 0.0, 1.0), np.zeros((1, 1, 2)),
+            np.empty((0, 0, 2)), 1)
+
+
+def tracer_arguments(setup: "TracerSetup", tx, tz, bounds, bins_shape, n_spots) -> tuple:
+    """The kernels' tracer arguments for tracers starting at ``tx``, ``tz``."""
+    n = setup.count
+    exit_step = np.full(n, -1, dtype=np.int64)
+    cells = sorted_cells(tx, tz, exit_step, bounds, setup.influence.radius)
+    samples = np.full((-(-n_spots // setup.sample_interval) + 1, n, 2), np.nan)
+    return ((tx, tz, exit_step), cells,
+            setup.influence.kernel_args(), np.zeros((*bins_shape, 2)), samples,
+            setup.sample_interval)
 
 
 def mirror_pairs(x0: np.ndarray, z0: np.ndarray, x_centre: float, min_distance: float):
@@ -150,3 +262,13 @@ def diffusion_length(mean_fall, msd, sem, count, max_fall: float,
     wgt = 1.0 / s ** 2
     slope = np.sum(wgt * z * y) / np.sum(wgt * z * z)
     return 0.5 * slope, 0.5 / np.sqrt(np.sum(wgt * z * z))
+
+
+def mean_over_realizations(values, first: float, first_sem: float) -> tuple[float, float, int]:
+    """(mean, its standard error, n) of the finite per-realization ``values`` where there
+    are at least two; else (``first``, ``first_sem``, 1): one realization's estimate."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if len(v) < 2:
+        return float(first), float(first_sem), 1
+    return float(v.mean()), float(v.std(ddof=1) / np.sqrt(len(v))), len(v)

@@ -14,7 +14,7 @@ from mcspot.merge import merge_files
 from mcspot.reference import move_tracers as numpy_move_tracers
 from mcspot.reference import walk_box_tracers as numpy_walk_box_tracers
 from mcspot.run import run
-from mcspot.tracers import Influence, cell_list, initial_positions
+from mcspot.tracers import Influence, initial_positions, sorted_cells
 
 SILO = ["geometry.width=30", "geometry.height=36", "geometry.orifice_width=4", "spot.step=2",
         "grid.spacing=2", "run.workers=1", "run.seed=5"]
@@ -22,27 +22,27 @@ SILO = ["geometry.width=30", "geometry.height=36", "geometry.orifice_width=4", "
 
 def _lattice_state(h, width=40.0, height=40.0, radius=2.5):
     """Tracers on a square lattice of spacing h over [-width/2, width/2] × [0, height],
-    in a cell list; returns the arrays move_tracers takes."""
+    in sorted cells; returns the arrays move_tracers takes."""
     xs = np.arange(-width / 2 + h / 2, width / 2, h)
     zs = np.arange(h / 2, height, h)
     tx, tz = (a.ravel().copy() for a in np.meshgrid(xs, zs, indexing="ij"))
     n = len(tx)
     exit_step = np.full(n, -1, dtype=np.int64)
-    x0, z0, ch, ncx, ncz = cell_list(-width / 2, width / 2, height, radius)
-    head = np.empty(ncx * ncz, dtype=np.int64)
-    nxt, prv, cell = (np.empty(n, dtype=np.int64) for _ in range(3))
-    kernels.build_cells(tx, tz, exit_step, x0, z0, ch, ncx, ncz, head, nxt, prv, cell)
-    return tx, tz, exit_step, head, nxt, prv, cell, (x0, z0, ch, ncx, ncz), np.empty(n, np.int64)
+    cells = sorted_cells(tx, tz, exit_step, (-width / 2, width / 2, 0.0, height), radius)
+    return tx, tz, exit_step, cells
 
 
 def _move(state, inf, mx, mz, dx, dz, width=40.0, height=40.0, tsums=None):
-    tx, tz, exit_step, head, nxt, prv, cell, (x0, z0, ch, ncx, ncz), near = state
+    """One step; the tracers' positions are brought up to date in tx, tz."""
+    tx, tz, exit_step, cells = state
     if tsums is None:
         tsums = np.zeros((1, 1, 2))
     kind, radius, w0, inv = inf.kernel_args()
-    return kernels.move_tracers(mx, mz, dx, dz, kind, radius, w0, inv, tx, tz, exit_step,
-                                head, nxt, prv, cell, x0, z0, ch, ncx, ncz, near, -width / 2,
-                                width / 2, 0.0, height, -1.0, 1.0, 1, tsums, 0.0, 0.0, 1.0, 1.0)
+    moved = kernels.move_tracers(mx, mz, dx, dz, kind, radius, w0, inv, tx, tz, exit_step,
+                                 cells, -width / 2, width / 2, 0.0, height,
+                                 -1.0, 1.0, 1, tsums, 0.0, 0.0, 1.0, 1.0)
+    kernels.sync_positions(tx, tz, exit_step, cells)
+    return moved
 
 
 @pytest.mark.parametrize("kind", ["uniform", "gaussian"])
@@ -90,7 +90,7 @@ def test_displaced_area_per_step_is_free_volume_times_step(kind):
     ratios = []
     for _ in range(2000):
         state[0][:], state[1][:] = tx0, tz0
-        kernels.build_cells(state[0], state[1], state[2], *state[7], *state[3:7])
+        kernels.build_cells(state[0], state[1], state[2], state[3])
         mx, mz = rng.uniform(0, h), 20 + rng.uniform(0, h)
         dx, dz = 0.3, 1.7
         _move(state, inf, mx, mz, dx, dz)
@@ -212,6 +212,8 @@ def test_h5md_layout_and_resume(tmp_path, same_ensemble):
     a, b = read_result(tmp_path / "full.h5"), read_result(tmp_path / "part.h5")
     same_ensemble(a, b)
     assert np.array_equal(a.tracers["samples"], b.tracers["samples"], equal_nan=True)
+    assert len(a.run["b_p_by_realization"]) == 4
+    assert np.array_equal(a.run["b_p_by_realization"], b.run["b_p_by_realization"])
 
 
 def test_no_tracers_by_default_and_same_walk():
@@ -265,6 +267,12 @@ def test_cli_run_with_tracers_prints_diffusion_and_draws(run_cli, tmp_path):
     info = json.loads(run_cli("info", "t.h5", "--json", cwd=tmp_path).stdout)["tracers"]
     assert info["b_p"] == b_p or abs(info["b_p"] / b_p - 1) < 1e-3
     assert info["tracers"] == round(0.7 * 30 * 36 / (np.pi / 4)) and info["samples"] == 51
+    # b_p and its error come from the spread of the realizations' own fits
+    assert "mean and s.e. over 2 realizations" in line and info["b_p_realizations"] == 2
+    each = read_result(tmp_path / "t.h5").run["b_p_by_realization"]
+    assert len(each) == 2 and np.isclose(info["b_p"], each.mean(), rtol=1e-12)
+    assert np.isclose(info["b_p_sem"], each.std(ddof=1) / np.sqrt(2), rtol=1e-12)
+    assert np.isclose(info["peclet_number_sem"], info["b_p_sem"] / info["b_p"] ** 2)
 
 
 def test_random_starts_say_b_p_is_not_measured(run_cli, tmp_path):
@@ -283,17 +291,23 @@ def test_merge_keeps_the_first_files_trajectories(tmp_path):
     merge_files([tmp_path / "a.h5", tmp_path / "b.h5"], tmp_path / "ab.h5")
     a, ab = read_result(tmp_path / "a.h5"), read_result(tmp_path / "ab.h5")
     assert int(ab.attrs["realizations"]) == 4 and ab.run["tracers"] == 4 * 300
+    assert len(ab.run["b_p_by_realization"]) == 4
     assert np.array_equal(a.tracers["samples"], ab.tracers["samples"], equal_nan=True)
 
 
 def test_diffusion_length_near_the_one_hit_estimate():
     """b_p against its estimate: a tracer hit by a step moves by −w ΔR, so per hit
     Var δx = w² L² and the mean fall is w L, and b_p = Var / (2 fall) = w L / 2 (uniform w).
-    Walls (which bound δx) and the converging flow are left out of the estimate: measured
-    about 11 % below it in the default silo; the band is 25 %."""
+    Walls (which bound δx) and the converging flow are left out of the estimate, so the
+    band is a modelling one, 25 %; b_p is the mean over 8 realizations of the first
+    sixth of the drainage, measured (32 realizations) 6 % above the estimate, and its
+    standard error from their spread is small enough for the band to mean something."""
     cfg = config.load(assignments=["tracers.packing_fraction=0.8", "run.spots=3000",
                                    "tracers.sample_interval=30"])
     g = make_geometry(cfg)
-    summary = g.tracer_summary(g.walk(np.random.default_rng(8), 3000).tracers)
+    each = [g.realization_scalars(g.walk(np.random.default_rng(k), 3000))["b_p"]
+            for k in range(8)]
+    mean, sem = np.mean(each), np.std(each, ddof=1) / np.sqrt(len(each))
     estimate = g.tracers.influence.peak * g.step / 2
-    assert 0.75 * estimate < summary["b_p"] < 1.0 * estimate, (summary["b_p"], estimate)
+    assert sem < 0.05 * mean
+    assert abs(mean / estimate - 1) < 0.25, (mean, sem, estimate)
