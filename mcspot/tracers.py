@@ -194,10 +194,15 @@ def no_tracers() -> tuple:
     tsums, samples, sample_interval)."""
     none = np.empty(0)
     index = np.empty(0, dtype=np.int64)
-    return ((none, none, index),
+    return ((none, none, index, (none, none, index)),
             (index, none, none, none, none, np.zeros(2, dtype=np.int64), 0.0, 0.0, 1.0, 1, 1,
              1.0, np.zeros(2, dtype=np.int64), 1.0), (0, 1.0, 0.0, 1.0), np.zeros((1, 1, 2)),
             np.empty((0, 0, 2)), 1)
+
+
+def fresh_anchor(tx: np.ndarray, tz: np.ndarray) -> tuple:
+    """The kernels' per-tracer anchors (``kernels.tracers.anchor_at``), none set yet."""
+    return tx.copy(), tz.copy(), np.full(len(tx), -1, dtype=np.int64)
 
 
 def tracer_arguments(setup: "TracerSetup", tx, tz, bounds, bins_shape, n_spots) -> tuple:
@@ -206,7 +211,7 @@ def tracer_arguments(setup: "TracerSetup", tx, tz, bounds, bins_shape, n_spots) 
     exit_step = np.full(n, -1, dtype=np.int64)
     cells = sorted_cells(tx, tz, exit_step, bounds, setup.influence.radius)
     samples = np.full((-(-n_spots // setup.sample_interval) + 1, n, 2), np.nan)
-    return ((tx, tz, exit_step), cells,
+    return ((tx, tz, exit_step, fresh_anchor(tx, tz)), cells,
             setup.influence.kernel_args(), np.zeros((*bins_shape, 2)), samples,
             setup.sample_interval)
 

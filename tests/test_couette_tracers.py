@@ -11,7 +11,7 @@ from mcspot.ensemble import realization_seed, run_realization
 from mcspot.geometry import make_geometry
 from mcspot.io import read_result
 from mcspot.run import run
-from mcspot.tracers import Influence, initial_positions_annulus, sorted_cells
+from mcspot.tracers import Influence, fresh_anchor, initial_positions_annulus, sorted_cells
 
 COUETTE = ["geometry.kind=couette", "grid.spacing=1", "couette.burn_in=10", "couette.steps=100",
            "walk.substeps=4", "tracers.initial=random", "run.workers=1", "run.seed=11",
@@ -45,10 +45,7 @@ def test_tracers_do_not_drift_radially_away_from_walls_and_the_test_has_power():
     3 % of the azimuthal displacement on the same bins would stand at more than 4 standard
     errors, and the same statistic over the first R_s next to the inner wall sees the
     inward push there (|z| > 6: ŵ reaches the wall layer, where the credited u_r is
-    inward).
-
-    (The per-kick field ``tracer_velocity_r`` on such bins shows an inward offset of about
-    1 % of the azimuthal speed at higher precision; see docs/physics.md §7.)"""
+    inward)."""
     cfg = _cfg("tracers.count=3000", "run.spots=600", "tracers.sample_interval=20")
     g = make_geometry(cfg)
     margin = 3 * g.step / np.sqrt(g.substeps) + g.tracers.influence.radius
@@ -80,9 +77,9 @@ def test_tracer_velocity_fields_away_from_walls():
     (scaled by the bare Monte Carlo's amplitude, which the continuum leaves open,
     docs/physics.md §5) to 4 standard errors; and over the bins next to the inner wall,
     where ŵ reaches the wall layer of the credited u_r, the radial part is clearly nonzero.
-    (Away from the walls its radial part has an inward offset of order w, about 1 % of the
-    azimuthal part, that the trajectories do not show: docs/physics.md §7. The radial drift
-    test is the one on trajectories above.)"""
+    Away from the walls the radial part is zero to 4 standard errors, where 5 % of the
+    azimuthal part would stand out (kicks credited at the tracers' anchors, docs/physics.md
+    §7; credited just before each kick it showed an inward offset of about 1 %)."""
     cfg = _cfg("tracers.count=3000", "run.spots=300")
     g = make_geometry(cfg)
     n = 14
@@ -95,6 +92,7 @@ def test_tracer_velocity_fields_away_from_walls():
     assert away.sum() >= 5
     values = {key: np.array([_aggregate(x.fields, name, rows) for x in reals])
               for key, name, rows in (("theta", "tracer_velocity_theta", away),
+                                      ("r", "tracer_velocity_r", away),
                                       ("bare", "velocity_theta", away),
                                       ("wall_r", "tracer_velocity_r", wall))}
     mean = {k: v.mean() for k, v in values.items()}
@@ -106,6 +104,8 @@ def test_tracer_velocity_fields_away_from_walls():
     assert mean["theta"] / sem["theta"] > 20
     assert abs(mean["theta"] - expected) < tolerance, (mean["theta"], expected, tolerance)
     assert abs(mean["wall_r"] / sem["wall_r"]) > 6, (mean["wall_r"], sem["wall_r"])
+    assert abs(mean["r"]) < 4 * sem["r"], (mean["r"], sem["r"])
+    assert 0.05 * mean["theta"] > 4 * sem["r"], (mean, sem)
 
 
 def test_annulus_step_moves_exactly_the_tracers_within_the_radius():
@@ -126,7 +126,8 @@ def test_annulus_step_moves_exactly_the_tracers_within_the_radius():
         before_x, before_y = tx.copy(), ty.copy()
         tsums = np.zeros((30, 1, 2))
         moved = kernels.move_tracers_annulus(mx, my, dx, dy, kind, radius, w0, inv, tx, ty,
-                                             exit_step, cells, r_in, r_out, tsums, r_in, 1.0,
+                                             exit_step, fresh_anchor(tx, ty), 0, cells, r_in,
+                                             r_out, tsums, r_in, 1.0,
                                              2 * np.pi)
         kernels.sync_positions(tx, ty, exit_step, cells)
         hit = (before_x - mx) ** 2 + (before_y - my) ** 2 < radius ** 2

@@ -138,13 +138,13 @@ def leave_slot(j, x, z, tx, tz, cells):
 
 
 @inline_kernel
-def box_tracer_move(x, z, w, dx, dz, x_left, x_right, z_bottom, z_top, exit_lo, exit_hi,
-                    tsums, bins_x0, bins_z0, inv_hx, inv_hz):
+def box_tracer_move(x, z, cx, cz, w, dx, dz, x_left, x_right, z_bottom, z_top, exit_lo,
+                    exit_hi, tsums, bins_x0, bins_z0, inv_hx, inv_hz):
     """One tracer at (x, z) moved by −w ΔR in the silo: its displacement into ``tsums`` (in
-    the bin of (x, z)); mirrored in the walls, the bottom and the free surface, unless it
-    crosses the bottom within [exit_lo, exit_hi]. Returns (x, z, discharged)."""
-    ix = bin_index(x, bins_x0, inv_hx, tsums.shape[0])
-    iz = bin_index(z, bins_z0, inv_hz, tsums.shape[1])
+    the bin of its anchor (cx, cz)); mirrored in the walls, the bottom and the free surface,
+    unless it crosses the bottom within [exit_lo, exit_hi]. Returns (x, z, discharged)."""
+    ix = bin_index(cx, bins_x0, inv_hx, tsums.shape[0])
+    iz = bin_index(cz, bins_z0, inv_hz, tsums.shape[1])
     tsums[ix, iz, 0] -= w * dx
     tsums[ix, iz, 1] -= w * dz
     x -= w * dx
@@ -161,19 +161,34 @@ def box_tracer_move(x, z, w, dx, dz, x_left, x_right, z_bottom, z_top, exit_lo, 
 
 
 @inline_kernel
+def anchor_at(i, x, z, spot, anchor):
+    """Tracer i's anchor: where it was when spot number ``spot`` first moved it (set now,
+    at (x, z), if this is that first move)."""
+    ax, az, last = anchor
+    if last[i] != spot:
+        last[i] = spot
+        ax[i] = x
+        az[i] = z
+        return x, z
+    return ax[i], az[i]
+
+
+@inline_kernel
 def move_tracers(mx, mz, dx, dz, kind, radius, w0, inv_two_sigma2, tx, tz, exit_step,
-                 cells, x_left, x_right, z_bottom, z_top, exit_lo, exit_hi, step_index,
-                 tsums, bins_x0, bins_z0, inv_hx, inv_hz):
+                 anchor, spot, cells, x_left, x_right, z_bottom, z_top, exit_lo, exit_hi,
+                 step_index, tsums, bins_x0, bins_z0, inv_hx, inv_hz):
     """Move the tracers near credit point (mx, mz) by −w ΔR for the step ΔR = (dx, dz).
 
     Tracers stay between the walls and above the bottom (mirror reflection); one that
     crosses the bottom within [exit_lo, exit_hi] is discharged: its ``exit_step`` becomes
     ``step_index``, its exit position goes to ``tx``, ``tz``, and it leaves its slot.
     One pushed above ``z_top`` is reflected back. ``tsums[ix, iz]`` accumulates the
-    displacements, in the bin of the tracer's position before the move. Returns the number
-    of tracers moved.
+    displacements, in the bin of the tracer's anchor (``anchor_at``: its position before
+    the current spot ``spot`` first moved it; docs/physics.md §7). Returns the number of
+    tracers moved.
     """
     order, sx, sz, bx, bz, loose = cells[0], cells[1], cells[2], cells[3], cells[4], cells[12]
+    ax, az, last = anchor
     skin2 = (cells[11] - radius) ** 2
     radius2 = radius * radius
     found = 0
@@ -188,7 +203,8 @@ def move_tracers(mx, mz, dx, dz, kind, radius, w0, inv_two_sigma2, tx, tz, exit_
             continue
         found += 1
         w = influence(kind, r2, radius2, w0, inv_two_sigma2)
-        tx[i], tz[i], gone = box_tracer_move(tx[i], tz[i], w, dx, dz, x_left, x_right,
+        cx, cz = anchor_at(i, tx[i], tz[i], spot, anchor)
+        tx[i], tz[i], gone = box_tracer_move(tx[i], tz[i], cx, cz, w, dx, dz, x_left, x_right,
                                              z_bottom, z_top, exit_lo, exit_hi, tsums,
                                              bins_x0, bins_z0, inv_hx, inv_hz)
         if gone:
@@ -204,9 +220,22 @@ def move_tracers(mx, mz, dx, dz, kind, radius, w0, inv_two_sigma2, tx, tz, exit_
                 continue
             found += 1
             w = influence(kind, r2, radius2, w0, inv_two_sigma2)
-            x, z, gone = box_tracer_move(sx[j], sz[j], w, dx, dz, x_left, x_right, z_bottom,
-                                         z_top, exit_lo, exit_hi, tsums, bins_x0, bins_z0,
-                                         inv_hx, inv_hz)
+            i = order[j]
+            x = sx[j]
+            z = sz[j]
+            # anchor_at, written out: as a call it made the whole update 1.6x slower
+            if last[i] != spot:
+                last[i] = spot
+                ax[i] = x
+                az[i] = z
+                cx = x
+                cz = z
+            else:
+                cx = ax[i]
+                cz = az[i]
+            x, z, gone = box_tracer_move(x, z, cx, cz, w, dx, dz, x_left, x_right,
+                                         z_bottom, z_top, exit_lo, exit_hi, tsums, bins_x0,
+                                         bins_z0, inv_hx, inv_hz)
             if gone:
                 i = order[j]
                 tx[i] = x
@@ -243,14 +272,15 @@ def polar_bin(x, y, r, bins_r0, inv_hr, nr, htheta, nt):
 
 
 @inline_kernel
-def annulus_tracer_move(x, y, w, dx, dy, r_in, r_out, tsums, bins_r0, inv_hr, htheta):
+def annulus_tracer_move(x, y, cx, cy, w, dx, dy, r_in, r_out, tsums, bins_r0, inv_hr,
+                        htheta):
     """One tracer at (x, y) moved by −w ΔR in the annulus: the (r̂, θ̂) components of its
-    displacement at (x, y) into ``tsums`` (in the bin of (x, y)); folded back radially
-    (r → 2R − r) across a wall. Returns (x, y)."""
-    r = np.sqrt(x * x + y * y)
-    ux = x / r
-    uy = y / r
-    ir, it = polar_bin(x, y, r, bins_r0, inv_hr, tsums.shape[0], htheta, tsums.shape[1])
+    displacement at its anchor (cx, cy) into ``tsums`` (in the bin of the anchor); folded
+    back radially (r → 2R − r) across a wall. Returns (x, y)."""
+    r = np.sqrt(cx * cx + cy * cy)
+    ux = cx / r
+    uy = cy / r
+    ir, it = polar_bin(cx, cy, r, bins_r0, inv_hr, tsums.shape[0], htheta, tsums.shape[1])
     px = -w * dx
     py = -w * dy
     tsums[ir, it, 0] += px * ux + py * uy
@@ -267,12 +297,13 @@ def annulus_tracer_move(x, y, w, dx, dy, r_in, r_out, tsums, bins_r0, inv_hr, ht
 
 @inline_kernel
 def move_tracers_annulus(mx, my, dx, dy, kind, radius, w0, inv_two_sigma2, tx, ty, exit_step,
-                         cells, r_in, r_out, tsums, bins_r0, inv_hr, htheta):
+                         anchor, spot, cells, r_in, r_out, tsums, bins_r0, inv_hr, htheta):
     """Move the tracers near credit point (mx, my) by −w ΔR for the step ΔR = (dx, dy)
     (Cartesian), inside the annulus r_in < r < r_out (radial reflection, r → 2R − r).
     ``tsums[ir, itheta]`` accumulates the displacements' (r̂, θ̂) components, in the bin and
-    frame of the tracer's position before the move. Returns the number of tracers moved."""
-    sx, sy, bx, by, loose = cells[1], cells[2], cells[3], cells[4], cells[12]
+    frame of the tracer's anchor (``anchor_at``). Returns the number of tracers moved."""
+    order, sx, sy, bx, by, loose = (cells[0], cells[1], cells[2], cells[3], cells[4],
+                                    cells[12])
     skin2 = (cells[11] - radius) ** 2
     radius2 = radius * radius
     found = 0
@@ -286,7 +317,8 @@ def move_tracers_annulus(mx, my, dx, dy, kind, radius, w0, inv_two_sigma2, tx, t
             continue
         found += 1
         w = influence(kind, r2, radius2, w0, inv_two_sigma2)
-        tx[i], ty[i] = annulus_tracer_move(tx[i], ty[i], w, dx, dy, r_in, r_out, tsums,
+        cx, cy = anchor_at(i, tx[i], ty[i], spot, anchor)
+        tx[i], ty[i] = annulus_tracer_move(tx[i], ty[i], cx, cy, w, dx, dy, r_in, r_out, tsums,
                                            bins_r0, inv_hr, htheta)
     a0, a1 = column_range(mx, cells)
     for a in range(a0, a1 + 1):
@@ -299,8 +331,9 @@ def move_tracers_annulus(mx, my, dx, dy, kind, radius, w0, inv_two_sigma2, tx, t
                 continue
             found += 1
             w = influence(kind, r2, radius2, w0, inv_two_sigma2)
-            x, y = annulus_tracer_move(sx[j], sy[j], w, dx, dy, r_in, r_out, tsums, bins_r0,
-                                       inv_hr, htheta)
+            cx, cy = anchor_at(order[j], sx[j], sy[j], spot, anchor)
+            x, y = annulus_tracer_move(sx[j], sy[j], cx, cy, w, dx, dy, r_in, r_out, tsums,
+                                       bins_r0, inv_hr, htheta)
             ex = x - bx[j]
             ey = y - by[j]
             if ex * ex + ey * ey <= skin2:

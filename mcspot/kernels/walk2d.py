@@ -65,7 +65,7 @@ def walk_box_seed_rule(rng, n_spots, step,
     exited, stuck, steps, _ = walk_box(
         rng, n_spots, step, x_left, x_right, z_bottom, z_top, inject_lo, inject_hi,
         field, field_x0, field_z0, field_hx, field_hz, bins_x0, bins_z0, bins_hx, bins_hz,
-        sums, max_steps, (none, none, index),
+        sums, max_steps, (none, none, index, (none, none, index)),
         (index, none, none, none, none, np.zeros(2, dtype=np.int64), 0.0, 0.0, 1.0, 1, 1, 1.0,
          np.zeros(2, dtype=np.int64), 1.0),
         (0, 1.0, 0.0, 1.0), np.zeros((1, 1, 2)), np.empty((0, 0, 2)), 1)
@@ -86,7 +86,7 @@ def walk_box(rng, n_spots, step,
     A spot still inside after ``max_steps`` steps is stopped and counted as stuck.
 
     Tracers (``kernels.tracers``; none when ``tracers[0]`` is empty) move at every credited
-    step: ``tracers`` = (tx, tz, exit_step), ``cells`` the sorted cells
+    step: ``tracers`` = (tx, tz, exit_step, anchor), ``cells`` the sorted cells
     (``kernels.tracers``), ``influence`` = (kind, radius, w0, 1/2σ²); their displacements
     go to ``tsums``, their positions to ``samples[k]`` before spot k·``sample_interval``
     and after the last spot (rows beyond those stay untouched).
@@ -100,7 +100,7 @@ def walk_box(rng, n_spots, step,
     exited = 0
     stuck = 0
     steps = 0
-    tx, tz, exit_step = tracers
+    tx, tz, exit_step, anchor = tracers
     kind, radius, w0, inv_two_sigma2 = influence
     has_tracers = tx.shape[0] > 0
     updates = 0
@@ -124,7 +124,8 @@ def walk_box(rng, n_spots, step,
                 credit_step(sums, mx, mz, px * sx, pz * sz, bins_x0, bins_z0, inv_hx, inv_hz)
                 if has_tracers:
                     updates += move_tracers(mx, mz, px * sx, pz * sz, kind, radius, w0,
-                                            inv_two_sigma2, tx, tz, exit_step, cells,
+                                            inv_two_sigma2, tx, tz, exit_step, anchor,
+                                            spot, cells,
                                             x_left, x_right, z_bottom, z_top, inject_lo,
                                             inject_hi, steps + n, tsums, bins_x0, bins_z0,
                                             inv_hx, inv_hz)

@@ -63,7 +63,8 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
     recorded spot steps. ``sums[ir, itheta]`` accumulates (occupancy, ΔR_r, ΔR_θ).
 
     Tracers (none when ``tracers[0]`` is empty) move at every recorded part, by its
-    credited displacement at its folded credit point: ``tracers`` = (tx, ty, exit_step), ``cells`` the sorted cells (``kernels.tracers``), ``influence`` = (kind,
+    credited displacement at its folded credit point: ``tracers`` = (tx, ty, exit_step, anchor),
+    ``cells`` the sorted cells (``kernels.tracers``), ``influence`` = (kind,
     radius, w0, 1/2σ²); their (r̂, θ̂) displacements go to ``tsums``, their positions to
     ``samples[k]`` before spot k·``sample_interval`` and after the last spot.
 
@@ -79,7 +80,7 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
     length, back = slipline_substep(step, backward, substeps)
     start_recording = burn_in * substeps
     total = (burn_in + steps) * substeps
-    tx, ty, exit_step = tracers
+    tx, ty, exit_step, anchor = tracers
     kind, radius, w0, inv_two_sigma2 = influence
     has_tracers = tx.shape[0] > 0
     updates = 0
@@ -122,7 +123,8 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
                 if has_tracers:
                     updates += move_tracers_annulus(
                         folded * ux, folded * uy, d_r * ux - d_t * uy, d_r * uy + d_t * ux,
-                        kind, radius, w0, inv_two_sigma2, tx, ty, exit_step, cells, r_in,
+                        kind, radius, w0, inv_two_sigma2, tx, ty, exit_step, anchor, k,
+                        cells, r_in,
                         r_out, tsums, bins_r0, inv_hr, bins_htheta)
             x += dx
             y += dy
