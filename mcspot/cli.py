@@ -448,6 +448,9 @@ def cmd_info(args) -> int:
               f"median s.e. {f['median_sem']:.3g}")
     print(f"  continuum: {', '.join(info['continuum'])}")
     for key, value in info["analysis"].items():
+        if isinstance(value, list) and len(value) > 6:
+            value = (f"{len(value)} values, {value[0]:.6g} ... {value[-1]:.6g} "
+                     f"(all of them: info --json)")
         print(f"  {key}: {value}")
     if info["tracers"] is not None:
         print("  " + tracer_summary(read_result(args.result), info["run"]))
@@ -468,6 +471,10 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("mcspot: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        # the reader stopped early (mcspot compare out.h5 | head): not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":

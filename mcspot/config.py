@@ -585,9 +585,9 @@ def _check_split_bottom(c: Config) -> None:
         raise ConfigError(f"[grid] spacing = {_fmt(c.grid.spacing)}: must not exceed the "
                           f"distance from the split to the nearer wall or the height "
                           f"({min(gap, g.height):g})")
-    if c.walk.rule != "seed":
-        raise ConfigError(f"[walk] rule = {_fmt(c.walk.rule)}: the split-bottom cell walks the "
-                          f"3D seed rule; allowed: 'seed'")
+    if c.walk.backward_fraction and c.walk.rule != "slipline":
+        raise ConfigError(f"[walk] backward_fraction = {_fmt(c.walk.backward_fraction)}: "
+                          f"applies to the slip-line rule only; with rule 'seed' it must be 0")
     mean = g.height / (L * g.vertical_drift)
     if c.walk.max_steps < mean:
         raise ConfigError(f"[geometry] vertical_drift = {_fmt(g.vertical_drift)}: spots need "

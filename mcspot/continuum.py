@@ -146,14 +146,14 @@ def solve_annulus_zero_radial_flux(r: np.ndarray, moments: np.ndarray) -> Radial
 
 @dataclass(frozen=True)
 class AxisymmetricSolution:
-    """ρ and J = (J_r, J_θ, J_z) at the cell centres of an (r, z) ``grid``, and ρ at the
-    split point of every interior radial face (``split_density``, shape (nr − 1, nz))."""
+    """ρ and J = (J_r, J_θ, J_z) at the cell centres of an (r, z) ``grid``, and D_rr ρ at
+    the split point of every interior radial face (``split_potential``, shape (nr − 1, nz))."""
     grid: Grid
     density: np.ndarray
     flux_r: np.ndarray
     flux_theta: np.ndarray
     flux_z: np.ndarray
-    split_density: np.ndarray
+    split_potential: np.ndarray
 
 
 def _relative_growth(a):
@@ -162,23 +162,29 @@ def _relative_growth(a):
     return np.where(small, 1.0 + 0.5 * a, np.expm1(a) / np.where(small, 1.0, a))
 
 
-def solve_axisymmetric_fokker_planck(grid: Grid, radial_drift: np.ndarray,
-                                     radial_split: np.ndarray, theta_drift: np.ndarray,
-                                     vertical_drift: float, diffusion: float,
+def solve_axisymmetric_fokker_planck(grid: Grid, radial_rate: np.ndarray,
+                                     radial_split: np.ndarray, radial_diffusion: np.ndarray,
+                                     theta_drift: np.ndarray, theta_shear: np.ndarray,
+                                     vertical_drift: float, vertical_diffusion: float,
                                      bottom_source: np.ndarray) -> AxisymmetricSolution:
-    """Steady axisymmetric state of J = m ρ − D ∇ρ, D constant (the seed rule's isotropic
-    step covariance: D = L²/2), in cylinder coordinates on the (r, z) ``grid``:
+    """Steady axisymmetric state in cylinder coordinates on the (r, z) ``grid``, with an
+    in-plane diffusion tensor (D_rr, D_rθ, D_θθ) and a constant vertical drift and
+    diffusion (physics notes §4 for the polar terms):
 
-        (1/r) ∂_r (r J_r) + ∂_z J_z = S,   J_θ = m_θ ρ.
+        (1/r) ∂_r (r J_r) + ∂_z J_z = S,
+        J_r = m_r ρ − ∂_r(D_rr ρ) − (D_rr − D_θθ) ρ / r = v q − ∂_r q,   q = D_rr ρ,
+        J_θ = m_θ ρ − r⁻² ∂_r (r² D_rθ ρ),   J_z = m_z ρ − D_zz ∂_z ρ.
 
-    The radial drift may jump between two cell centres (the ring boundary of the split-bottom
-    cell): the segment from centre i to centre i + 1 is split at ``radial_split[i, j]`` (the
-    distance from centre i) into two parts with constant drifts ``radial_drift[i, j]`` =
-    (m_r before, m_r after). Each face flux is the exact 1D flux of constant F through the
-    two parts, F = (ρ_i e^{a₁+a₂} − ρ_{i+1}) D / (ℓ₂ φ(a₂) + e^{a₂} ℓ₁ φ(a₁)),
-    a_k = m_k ℓ_k / D, φ(a) = (e^a − 1)/a: Scharfetter-Gummel when the two drifts agree,
-    and exact for a piecewise-constant drift in 1D. The vertical drift is constant.
-    ``theta_drift`` is m_θ averaged over each cell.
+    ``radial_diffusion`` is D_rr at the cell centres. The rate v = (m_r − (D_rr − D_θθ)/r)
+    / D_rr may jump between two cell centres (the ring boundary of the split-bottom cell):
+    the segment from centre i to centre i + 1 is split at ``radial_split[i, j]`` (the
+    distance from centre i) into two parts with constant rates ``radial_rate[i, j]`` =
+    (v before, v after). Each face flux is the exact 1D flux of constant F through the two
+    parts, F = (q_i e^{a₁+a₂} − q_{i+1}) / (ℓ₂ φ(a₂) + e^{a₂} ℓ₁ φ(a₁)), a_k = v_k ℓ_k,
+    φ(a) = (e^a − 1)/a: Scharfetter-Gummel when the rates agree, exact for a piecewise-
+    constant rate in 1D; the vertical fluxes are Scharfetter-Gummel. ``theta_drift`` is m_θ
+    averaged over each cell, ``theta_shear`` D_rθ at the centres (the r-derivative by
+    central differences).
 
     No flux through the walls r = grid.x_lo (the axis, when 0) and r = grid.x_hi, nor the
     bottom except ``bottom_source`` (spots per step entering each bottom cell, all angles
@@ -198,20 +204,24 @@ def solve_axisymmetric_fokker_planck(grid: Grid, radial_drift: np.ndarray,
             cols.append(b.ravel())
             vals.append(np.broadcast_to(v * area, a.shape).ravel())
 
-    def two_part_flux(l1, m1, l2, m2):
-        a1, a2 = m1 * l1 / diffusion, m2 * l2 / diffusion
-        den = (l2 * _relative_growth(a2) + np.exp(a2) * l1 * _relative_growth(a1)) / diffusion
-        return np.exp(a1 + a2) / den, -1.0 / den, a1, l1
+    def two_part_flux(l1, v1, l2, v2):
+        """(coefficient of q before, of q after) in F, and a₁."""
+        a1, a2 = v1 * l1, v2 * l2
+        den = l2 * _relative_growth(a2) + np.exp(a2) * l1 * _relative_growth(a1)
+        return np.exp(a1 + a2) / den, -1.0 / den, a1
 
     l1 = np.clip(radial_split, 0.0, hr)
-    rp, re, a1, _ = two_part_flux(l1, radial_drift[..., 0], hr - l1, radial_drift[..., 1])
+    qp, qe, a1 = two_part_flux(l1, radial_rate[..., 0], hr - l1, radial_rate[..., 1])
+    rp, re = qp * radial_diffusion[:-1], qe * radial_diffusion[1:]
     couple(index[:-1, :], index[1:, :], rp, re, (r_faces[1:-1] * hz)[:, None])
-    zp, ze, _, _ = two_part_flux(hz / 2, vertical_drift, hz / 2, vertical_drift)
+    zp, ze, _ = two_part_flux(hz / 2, vertical_drift / vertical_diffusion, hz / 2,
+                              vertical_drift / vertical_diffusion)
+    zp, ze = zp * vertical_diffusion, ze * vertical_diffusion
     couple(index[:, :-1], index[:, 1:], zp, ze, (r_centres * hr)[:, None])
     top = index[:, -1]
     rows.append(top)
     cols.append(top)
-    vals.append(2.0 * diffusion / hz * r_centres * hr)
+    vals.append(2.0 * vertical_diffusion / hz * r_centres * hr)
     a = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(nr * nz, nr * nz))
     b = np.zeros(nr * nz)
@@ -220,11 +230,15 @@ def solve_axisymmetric_fokker_planck(grid: Grid, radial_drift: np.ndarray,
 
     fr = np.zeros((nr + 1, nz))
     fr[1:-1] = rp * rho[:-1] + re * rho[1:]
-    # ρ at the split point, from the first part's exact profile
-    split_density = rho[:-1] * np.exp(a1) - fr[1:-1] * l1 / diffusion * _relative_growth(a1)
+    # q at the split point, from the first part's exact profile
+    split_potential = radial_diffusion[:-1] * rho[:-1] * np.exp(a1) \
+        - fr[1:-1] * l1 * _relative_growth(a1)
     fz = np.zeros((nr, nz + 1))
     fz[:, 1:-1] = zp * rho[:, :-1] + ze * rho[:, 1:]
     fz[:, 0] = np.asarray(bottom_source) / (2.0 * np.pi * r_centres * hr)
-    fz[:, -1] = 2.0 * diffusion * rho[:, -1] / hz
-    return AxisymmetricSolution(grid, rho, 0.5 * (fr[:-1] + fr[1:]), theta_drift * rho,
-                                0.5 * (fz[:, :-1] + fz[:, 1:]), split_density)
+    fz[:, -1] = 2.0 * vertical_diffusion * rho[:, -1] / hz
+    r2 = r_centres[:, None] ** 2
+    shear = np.gradient(r2 * theta_shear * rho, r_centres, axis=0) / r2 if nr > 1 else 0.0
+    return AxisymmetricSolution(grid, rho, 0.5 * (fr[:-1] + fr[1:]),
+                                theta_drift * rho - shear,
+                                0.5 * (fz[:, :-1] + fz[:, 1:]), split_potential)

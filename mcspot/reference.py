@@ -185,7 +185,7 @@ def walk_box_tracers(rng, n_spots, step, x_left, x_right, z_top, inject_lo, inje
 
 def walk_split_bottom(rng, r_start, substeps, step, vertical_drift, r_in, r_out, height,
                       ring_table, ring_du, boundary, boundary_dz, grid, max_steps):
-    """Plain-NumPy reference of ``kernels.walk_split_bottom`` (all spots inside advanced
+    """Plain-NumPy reference of ``kernels.walk_split_bottom``, seed rule (all spots inside advanced
     together, part by part). Returns (sums of shape grid.shape + (4,), exited, steps)."""
     nr, nz = grid.shape
     sums = np.zeros((4, nr * nz))

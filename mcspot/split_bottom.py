@@ -11,7 +11,8 @@ which Mohr-Coulomb cannot continue into (ψ_w is the maximum of r² sin 2ψ tan^
 the slice inside R_b is below yield), gets the point mirror of that field at the same
 distance from R_b: the boundary turns backward as seen from the inner ring. A constant
 vertical drift d_⊥ is added. Spots enter at the split at the bottom (one per step), walk the
-3D seed rule, and leave at the free surface.
+3D seed rule (or, ``[walk] rule = "slipline"``, the slip-line rule in the plane of each
+slice plus the vertical seed-rule part), and leave at the free surface.
 
 The ring boundary (``[geometry] ring_boundary``):
 - "band" (default, self-consistent): R_b(z) is the centre of the spot band at that height,
@@ -54,6 +55,7 @@ FIELDS = {
 }
 RING_TABLE_NODES = 16385
 BOUNDARY_NODES = 2049
+RULES = {"seed": kernels.SEED_RULE, "slipline": kernels.SLIPLINE_RULE}
 FIT_HALF_WIDTH = 8.0        # the erf fit uses bins within this many L of R_b(z)
 BAND_ITERATIONS = 8
 BAND_TOLERANCE = 0.01       # d: the band centre's fixed point
@@ -91,6 +93,8 @@ class SplitBottom:
     vertical_drift: float
     ring_boundary: str
     step: float
+    rule: str
+    backward: float
     substeps: int
     max_steps: int
     grid: Grid
@@ -106,7 +110,8 @@ class SplitBottom:
         grid = Grid(g.inner_radius, g.outer_radius, 0.0, g.height, nr, nz, ("r", "z"))
         return cls(g.inner_radius, g.split_radius, g.outer_radius, g.height,
                    math.radians(cfg.material.friction_angle), g.vertical_drift,
-                   g.ring_boundary, cfg.spot.step, cfg.walk.substeps, cfg.walk.max_steps, grid,
+                   g.ring_boundary, cfg.spot.step, cfg.walk.rule, cfg.walk.backward_fraction,
+                   cfg.walk.substeps, cfg.walk.max_steps, grid,
                    cfg.compare.exclude_bottom, cfg.compare.exclude_top,
                    cfg.compare.exclude_boundary)
 
@@ -116,7 +121,7 @@ class SplitBottom:
                 f"R_o = {self.outer_radius:g}, H = {self.height:g} d, "
                 f"phi = {math.degrees(self.friction_angle):g} deg, L = {self.step:g} d, "
                 f"d_perp = {self.vertical_drift:g}, ring boundary '{self.ring_boundary}', "
-                f"seed rule{parts}")
+                f"{self.rule} rule{parts}")
 
     def warnings(self) -> list[str]:
         mean, spread = crossing_steps(self.height, self.step, self.vertical_drift)
@@ -130,18 +135,19 @@ class SplitBottom:
 
     @cached_property
     def ring_table(self):
-        """(d_r, d_θ) of the outer ring at r/R_b = 1 + k du, and du: the Couette closed form
-        for a rough wall of radius 1 turning forward, bias from ``stress.bias_direction``."""
+        """The rule's step parameters in the outer ring at r/R_b = 1 + k du
+        (``kernels.annulus_step_table``), and du: the Couette closed form for a rough wall
+        of radius 1 turning forward, bias from ``stress.bias_direction``."""
         reach = max(1.0, 1.2 * self.outer_radius / self.min_boundary - 1.0)
         u = 1.0 + np.linspace(0.0, reach, RING_TABLE_NODES)
         du = float(u[1] - u[0])
         nodes = Grid(u[0] - du / 2, u[-1] + du / 2, 0.0, 2 * math.pi, len(u), 1, ("r", "theta"))
         field = couette_stress(nodes, self.friction_angle, 1, 1.0)
         bias = bias_direction(field)[:, 0, :]
-        table = kernels.annulus_step_table(kernels.SEED_RULE, field.psi[:, 0], bias,
+        table = kernels.annulus_step_table(RULES[self.rule], field.psi[:, 0], bias,
                                            math.sin(self.friction_angle),
                                            slip_angle(self.friction_angle))
-        return np.ascontiguousarray(table[:, :2]), du
+        return table, du
 
     @property
     def min_boundary(self) -> float:
@@ -170,17 +176,17 @@ class SplitBottom:
             return np.interp(z, b.z[order], b.r[order])
         return self._band_centre[0]
 
-    def drift(self, r: np.ndarray, z: np.ndarray) -> np.ndarray:
-        """(m_r, m_θ, m_z) of one spot step at the points (r, z), as the kernel reads d."""
+    def moments(self, r, z, boundary: np.ndarray | None = None) -> np.ndarray:
+        """In-plane mean and covariance of one spot step, (m_r, m_θ, C_rr, C_rθ, C_θθ), at
+        the points (r, z), from the table rows the kernel reads (for the ring boundary nodes
+        ``boundary``, by default the run's). Vertically m_z = L d_⊥ and C_zz = L²."""
         table, du = self.ring_table
         r, z = np.broadcast_arrays(np.asarray(r, float), np.asarray(z, float))
-        d = kernels.split_bottom_drift_field(table, du, self.boundary, self.boundary_dz,
-                                             np.ascontiguousarray(r.ravel()),
-                                             np.ascontiguousarray(z.ravel()))
-        out = np.empty(r.shape + (3,))
-        out[..., :2] = self.step * d.reshape(r.shape + (2,))
-        out[..., 2] = self.step * self.vertical_drift
-        return out
+        m = kernels.split_bottom_moment_field(
+            RULES[self.rule], table, du, self.boundary if boundary is None else boundary,
+            self.boundary_dz, np.ascontiguousarray(r.ravel()), np.ascontiguousarray(z.ravel()),
+            self.step, self.backward, self.substeps)
+        return m.reshape(r.shape + (5,))
 
     # --- the continuum ---------------------------------------------------------------------
 
@@ -193,35 +199,32 @@ class SplitBottom:
             factor -= 1
         return factor
 
-    def _in_plane_drift(self, boundary: np.ndarray, r: np.ndarray, z: np.ndarray):
-        """(d_r, d_θ) at the points (r, z) for the ring boundary nodes ``boundary``."""
-        table, du = self.ring_table
-        r, z = np.broadcast_arrays(r, z)
-        d = kernels.split_bottom_drift_field(table, du, boundary, self.boundary_dz,
-                                             np.ascontiguousarray(r.ravel(), dtype=float),
-                                             np.ascontiguousarray(z.ravel(), dtype=float))
-        return d.reshape(r.shape + (2,))
-
     def solver_inputs(self, boundary: np.ndarray):
-        """What ``continuum.solve_axisymmetric_fokker_planck`` needs for the ring boundary
-        nodes ``boundary``, on the refined bins: (grid, radial drift pairs, split distances,
-        cell-averaged m_θ, m_z, D). The radial segments between cell centres are split at
-        R_b where it lies between them (so the drift's jump sits where the kernel has it),
-        else halfway."""
+        """The arguments of ``continuum.solve_axisymmetric_fokker_planck`` but the source,
+        for the ring boundary nodes ``boundary``, on the refined bins. The radial segments
+        between cell centres are split at R_b where it lies between them (so the jump of
+        the mean step sits where the kernel has it), else halfway; each part's rate
+        v = (m_r − (D_rr − D_θθ)/r) / D_rr is taken at its middle, D = C/2."""
         fine = self.grid.refined(self.refinement)
-        h, L = fine.hx, self.step
+        h = fine.hx
         rc, z = fine.x, fine.z
         rb = boundary[np.clip(np.rint(z / self.boundary_dz).astype(int), 0, len(boundary) - 1)]
         left = rc[:-1, None]
         crosses = (left < rb[None, :]) & (rb[None, :] < left + h)
         split = np.where(crosses, rb[None, :] - left, h / 2)
-        before = self._in_plane_drift(boundary, left + split / 2, z[None, :])[..., 0]
-        after = self._in_plane_drift(boundary, left + (split + h) / 2, z[None, :])[..., 0]
+
+        def rate(r):
+            m = self.moments(r, z[None, :], boundary)
+            return (m[..., 0] - 0.5 * (m[..., 2] - m[..., 4]) / r) / (0.5 * m[..., 2])
+
+        radial_rate = np.stack([rate(left + split / 2), rate(left + (split + h) / 2)], axis=-1)
+        centre = self.moments(rc[:, None], z[None, :], boundary)
         sub = (np.arange(8) + 0.5) / 8 - 0.5
-        theta = self._in_plane_drift(boundary, rc[:, None, None] + h * sub[None, None, :],
-                                     z[None, :, None])[..., 1].mean(axis=-1)
-        return (fine, L * np.stack([before, after], axis=-1), split, L * theta,
-                L * self.vertical_drift, 0.5 * L * L)
+        theta = self.moments(rc[:, None, None] + h * sub[None, None, :], z[None, :, None],
+                             boundary)[..., 1].mean(axis=-1)
+        m_z, c_zz = kernels.seed_rule_moments(0.0, self.vertical_drift, self.step)[1::3]
+        return (fine, radial_rate, split, 0.5 * centre[..., 2], theta, 0.5 * centre[..., 3],
+                m_z, 0.5 * c_zz)
 
     def _solve(self, boundary: np.ndarray):
         """(the continuum solution for ``boundary``, ρ at R_b in every solver row)."""
@@ -234,7 +237,8 @@ class SplitBottom:
         rb = boundary[np.clip(np.rint(fine.z / self.boundary_dz).astype(int), 0,
                               len(boundary) - 1)]
         face = np.clip(np.searchsorted(fine.x, rb) - 1, 0, fine.nx - 2)
-        return sol, sol.split_density[face, np.arange(fine.nz)]
+        d_rr = 0.5 * self.moments(rb, fine.z, boundary)[:, 2]
+        return sol, sol.split_potential[face, np.arange(fine.nz)] / d_rr
 
     @cached_property
     def _band_centre(self):
@@ -270,11 +274,13 @@ class SplitBottom:
     @cached_property
     def jump(self) -> np.ndarray:
         """Ω R_b at the bin heights: the jump of the spot-driven u_θ across R_b in the
-        continuum, −2 L d_θ(R_b⁺) ρ(R_b, z)."""
+        continuum, −2 m_θ(R_b⁺) ρ(R_b, z) (the diffusive part of J_θ is continuous: the
+        point mirror keeps the covariance)."""
         sol, boundary_density = self._solution
         rho = np.interp(self.grid.z, sol.grid.z, boundary_density)
-        d_theta = self.ring_table[0][0, 1]
-        return -2.0 * self.step * d_theta * rho
+        z = self.grid.z
+        m_theta = self.moments(self.boundary_at(z), z)[:, 1]
+        return -2.0 * m_theta * rho
 
     def _radial_average(self, fine_values: np.ndarray, factor: int) -> np.ndarray:
         """Volume averages over the bins of values on ``grid.refined(factor)``."""
@@ -321,7 +327,8 @@ class SplitBottom:
         g = self.grid
         start = np.full(n_spots, self.split_radius)
         exited, stuck, steps = kernels.walk_split_bottom(
-            rng, start, self.substeps, self.step, self.vertical_drift, self.inner_radius,
+            rng, RULES[self.rule], start, self.substeps, self.step, self.backward,
+            self.vertical_drift, self.inner_radius,
             self.outer_radius, self.height, table, du, self.boundary, self.boundary_dz,
             g.x_lo, g.hx, g.hz, sums, self.max_steps)
         return SplitBottomSums(sums[..., 0], sums[..., 1:], n_spots, exited, stuck, steps,

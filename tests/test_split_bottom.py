@@ -29,17 +29,19 @@ def test_continuum_is_separable_with_the_zero_radial_flux_profile():
     exact solution is f(r) g(z), g = (1 − e^{−v(H − z)/D}) / v per unit inflow: the radial
     flux vanishes and the drift's jump at R_b is carried exactly."""
     g = SplitBottom.from_config(small("geometry.ring_boundary=split"))
-    fine, radial, split, theta, m_z, diffusion = g.solver_inputs(g.boundary)
+    fine, rate, split, d_rr, theta, shear, m_z, diffusion = g.solver_inputs(g.boundary)
+    assert np.all(d_rr == diffusion) and np.all(shear == 0)      # the seed rule: D = L²/2
     r, z = fine.x, fine.z
     dense = np.linspace(fine.x_lo, fine.x_hi, 200_001)
-    log_f = cumulative_trapezoid(g.drift(dense, np.zeros_like(dense))[:, 0] / diffusion, dense,
-                                 initial=0.0)
+    log_f = cumulative_trapezoid(g.moments(dense, np.zeros_like(dense))[:, 0] / diffusion,
+                                 dense, initial=0.0)
     centre = np.argmin(np.abs(r - g.split_radius))
     f = np.exp(np.interp(r, dense, log_f))
     f /= f[centre]
     source = f * r * fine.hx
     source /= source.sum()
-    sol = solve_axisymmetric_fokker_planck(fine, radial, split, theta, m_z, diffusion, source)
+    sol = solve_axisymmetric_fokker_planck(fine, rate, split, d_rr, theta, shear, m_z,
+                                           diffusion, source)
     band_rows = np.abs(r - g.split_radius) < 6 * g.step
     profile = sol.density / sol.density[centre]
     assert np.max(np.abs(profile[band_rows] / f[band_rows, None] - 1)) < 2e-4
@@ -124,7 +126,7 @@ def test_band_follows_an_imposed_torque_boundary_and_stays_narrow():
     ("geometry.vertical_drift=0", "[geometry] vertical_drift = 0"),
     ("walk.max_steps=20", "spots need 27 steps on average"),
     ("geometry.ring_boundary=sideways", "[geometry] ring_boundary = 'sideways'"),
-    ("walk.rule=slipline", "3D seed rule"),
+    ("walk.backward_fraction=0.1", "applies to the slip-line rule only"),
 ])
 def test_bad_input_is_named(run_cli, assignment, fragment):
     args = ["run", "--no-figure", "--quiet"]
@@ -178,3 +180,20 @@ def test_kernel_matches_the_numpy_reference():
     used = sem > 0
     z = (a.mean(axis=0) - b.mean(axis=0))[used] / sem[used]
     assert np.all(np.abs(z) < 5) and np.mean(z * z) < 2.5, z
+
+
+def test_slipline_rule_agrees_with_its_continuum(tmp_path):
+    """The slip-line rule slice by slice: the walk against the continuum with the full
+    in-plane diffusion tensor, outside the singular layer at R_b (docs/physics.md §4d); the
+    band stays at the split and is narrower than L."""
+    path = tmp_path / "slipline.h5"
+    cfg = small("geometry.ring_boundary=split", "walk.rule=slipline", "walk.substeps=64",
+                "compare.exclude_boundary=4", "run.realizations=8", "run.spots=4000")
+    run(cfg, path)
+    result = read_result(path)
+    c = compare(result)
+    assert c.agree, c
+    a = c.analysis
+    assert len(a["center"]) >= 4
+    assert np.all(np.abs(np.array(a["center"]) - a["split_radius"]) < a["step"])
+    assert np.all(np.array(a["width"]) < a["step"])

@@ -12,7 +12,7 @@ from .tracers import (GAUSSIAN, UNIFORM, build_cells, influence, influence_field
                       move_tracers_annulus, sync_positions)
 from .walk2d import box_step, credit_step, walk_box, walk_box_seed_rule
 from .walk_box3d import linear_cell_table, walk_closed_box
-from .walk_split_bottom import split_bottom_drift_field, walk_split_bottom
+from .walk_split_bottom import split_bottom_moment_field, walk_split_bottom
 from .walk_annulus import (SEED_RULE, SLIPLINE_RULE, annulus_moment_field,
                            annulus_step_table, reflect_radially, table_row, walk_annulus)
 
@@ -26,4 +26,4 @@ __all__ = ["drift_direction", "mcp_drift_direction", "seed_rule_moment_field",
            "SEED_RULE", "SLIPLINE_RULE", "annulus_moment_field", "annulus_step_table",
            "reflect_radially", "table_row", "walk_annulus",
            "linear_cell_drift", "linear_cell_table", "walk_closed_box",
-           "split_bottom_drift_field", "walk_split_bottom"]
+           "split_bottom_moment_field", "walk_split_bottom"]

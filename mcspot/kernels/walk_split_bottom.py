@@ -2,12 +2,15 @@
 
 The state is axisymmetric: a spot is (r, z); its azimuthal displacement is only credited to
 the flux. Each horizontal slice has a ring boundary R_b(z) (``boundary``: values on uniform
-heights, nearest node). Around it the in-plane drift is the plane-strain Mohr-Coulomb Couette
-field of a rough wall at R_b turning forward: ``ring_table[k]`` = (d_r, d_θ) at
-r / R_b = 1 + k·du in the outer ring; in the inner ring, at R_b − s, the point mirror
-−(d_r, d_θ) of the outer field at R_b + s (the inner ring sees the boundary turn backward).
-The vertical drift d_⊥ is constant. A spot step is the 3D seed rule ΔR = L (d + ξ), taken
-in ``substeps`` parts like the closed cells, each part's (r̂, θ̂, ẑ) frame at its start.
+heights, nearest node). Around it the in-plane step comes from the plane-strain
+Mohr-Coulomb Couette field of a rough wall at R_b turning forward: ``ring_table[k]`` holds
+the rule's step parameters at r / R_b = 1 + k·du in the outer ring (``annulus_step_table``:
+the seed rule's (d_r, d_θ), or the slip-line rule's α̂, β̂, p_α); in the inner ring, at
+R_b − s, the point mirror of the outer field at R_b + s, all vectors negated (the inner ring
+sees the boundary turn backward). In-plane the part is the rule's (the seed rule's
+L (d/n + ξ/√n), or a slip-line part of L/√n); vertically it is L (d_⊥/n + ξ/√n) with d_⊥
+constant. A spot step is taken in ``substeps`` parts like the closed cells, each part's
+(r̂, θ̂, ẑ) frame at its start.
 
 Spots enter at the bottom at ``r_start``, reflect off the walls (r → 2R − r) and the bottom,
 and leave when they reach the free surface. Each part is credited at its folded midpoint:
@@ -17,19 +20,20 @@ midpoint (radial and vertical components flipped where folded), to the flux.
 import numpy as np
 
 from .jit import kernel
-from .walk_annulus import reflect_radially
+from .steps import (seed_rule_moments, seed_rule_step, slipline_moments_from_choice,
+                    slipline_step_from_choice, slipline_substep)
+from .walk_annulus import SEED_RULE, reflect_radially
 
 
 @kernel
-def ring_drift(ring_table, inv_du, r, boundary_radius):
-    """In-plane drift (d_r, d_θ) at radius r of a slice with ring boundary R_b."""
+def ring_row(ring_table, inv_du, r, boundary_radius):
+    """Table row for radius r of a slice with ring boundary R_b, and the sign of the field
+    there: +1 in the outer ring, −1 (the point mirror) in the inner ring."""
     last = ring_table.shape[0] - 1
     u = r / boundary_radius - 1.0
     if u >= 0.0:
-        i = min(int(u * inv_du + 0.5), last)
-        return ring_table[i, 0], ring_table[i, 1]
-    i = min(int(-u * inv_du + 0.5), last)
-    return -ring_table[i, 0], -ring_table[i, 1]
+        return min(int(u * inv_du + 0.5), last), 1.0
+    return min(int(-u * inv_du + 0.5), last), -1.0
 
 
 @kernel
@@ -39,8 +43,8 @@ def boundary_at(boundary, inv_dz, z):
 
 
 @kernel
-def walk_split_bottom(rng, r_start, substeps, step, vertical_drift, r_in, r_out, height,
-                      ring_table, ring_du, boundary, boundary_dz,
+def walk_split_bottom(rng, rule, r_start, substeps, step, backward, vertical_drift, r_in,
+                      r_out, height, ring_table, ring_du, boundary, boundary_dz,
                       bins_r0, bins_hr, bins_hz, sums, max_steps):
     """Walk one spot from each (r_start[k], 0) until it leaves at z = ``height``.
     ``sums[ir, iz]`` accumulates (occupancy, ΔR_r, ΔR_θ, ΔR_z).
@@ -54,6 +58,7 @@ def walk_split_bottom(rng, r_start, substeps, step, vertical_drift, r_in, r_out,
     inv_n = 1.0 / substeps
     inv_root = 1.0 / np.sqrt(substeps)
     part = step * inv_root
+    length, back = slipline_substep(step, backward, substeps)
     exited = 0
     stuck = 0
     steps = 0
@@ -68,11 +73,19 @@ def walk_split_bottom(rng, r_start, substeps, step, vertical_drift, r_in, r_out,
                 break
             n += 1
             for _ in range(substeps):
-                d_r, d_t = ring_drift(ring_table, inv_du, r, boundary_at(boundary, inv_dz, z))
-                # a part is a seed-rule step of L/√n with drift d/√n: L (d/n + ξ/√n)
-                s_r = part * (d_r * inv_root + rng.standard_normal())
-                s_t = part * (d_t * inv_root + rng.standard_normal())
-                s_z = part * (vertical_drift * inv_root + rng.standard_normal())
+                i, sign = ring_row(ring_table, inv_du, r, boundary_at(boundary, inv_dz, z))
+                if rule == SEED_RULE:
+                    # a part is a seed-rule step of L/√n with drift d/√n: L (d/n + ξ/√n)
+                    s_r, s_t = seed_rule_step(sign * ring_table[i, 0] * inv_root,
+                                              sign * ring_table[i, 1] * inv_root, part,
+                                              rng.standard_normal(), rng.standard_normal())
+                else:
+                    s_r, s_t = slipline_step_from_choice(
+                        sign * ring_table[i, 0], sign * ring_table[i, 1],
+                        sign * ring_table[i, 2], sign * ring_table[i, 3], ring_table[i, 4],
+                        length, back, rng.random(), rng.random())
+                s_z, _ = seed_rule_step(vertical_drift * inv_root, 0.0, part,
+                                        rng.standard_normal(), 0.0)
                 # midpoint, in the plane spanned by r̂ and θ̂ at the start
                 a = r + 0.5 * s_r
                 b = 0.5 * s_t
@@ -105,12 +118,23 @@ def walk_split_bottom(rng, r_start, substeps, step, vertical_drift, r_in, r_out,
 
 
 @kernel
-def split_bottom_drift_field(ring_table, ring_du, boundary, boundary_dz, radii, heights):
-    """(d_r, d_θ) at the points (radii[k], heights[k]), as the kernel reads them."""
-    out = np.empty((radii.shape[0], 2))
+def split_bottom_moment_field(rule, ring_table, ring_du, boundary, boundary_dz, radii,
+                              heights, step, backward, substeps):
+    """In-plane mean and covariance of one spot step, (m_r, m_θ, C_rr, C_rθ, C_θθ), at the
+    points (radii[k], heights[k]), from the same table rows the kernel reads. The point
+    mirror negates the mean and keeps the covariance."""
+    out = np.empty((radii.shape[0], 5))
     inv_du = 1.0 / ring_du
     inv_dz = 1.0 / boundary_dz
     for k in range(radii.shape[0]):
-        out[k, 0], out[k, 1] = ring_drift(ring_table, inv_du, radii[k],
-                                          boundary_at(boundary, inv_dz, heights[k]))
+        i, sign = ring_row(ring_table, inv_du, radii[k],
+                           boundary_at(boundary, inv_dz, heights[k]))
+        t = ring_table[i]
+        if rule == SEED_RULE:
+            m = seed_rule_moments(sign * t[0], sign * t[1], step)
+        else:
+            m = slipline_moments_from_choice(sign * t[0], sign * t[1], sign * t[2],
+                                             sign * t[3], t[4], step, backward, substeps)
+        for j in range(5):
+            out[k, j] = m[j]
     return out
