@@ -25,6 +25,7 @@ RING_BOUNDARIES = ("band", "split", "torque")
 INFLUENCES = ("uniform", "gaussian")
 TRACER_STARTS = ("lattice", "random")
 GRAIN_AREA = math.pi / 4         # one grain of diameter d, in d^2
+GRAIN_VOLUME = math.pi / 6       # one grain of diameter d, in d^3 (the 3D cells)
 MAX_TRAJECTORY_BYTES = 2 ** 31   # trajectory samples kept in memory, per realization
 WALK_RULES = ("seed", "slipline")
 
@@ -57,6 +58,12 @@ _TRACER_DEFAULTS: dict[str, dict[str, Any]] = {
     "tracers": {"count": 0, "packing_fraction": 0.0, "initial": "lattice",
                 "sample_interval": 100},
 }
+# the 3D cell (linear_split_bottom): V_s is a volume (d^3), and grains pack less densely
+_TRACER_DEFAULTS_3D: dict[str, dict[str, Any]] = {
+    "spot": {"radius": 2.5, "free_volume": 0.1, "influence": "uniform",
+             "packing_fraction": 0.6},
+    "tracers": copy.deepcopy(_TRACER_DEFAULTS["tracers"]),
+}
 KIND_DEFAULTS: dict[str, dict[str, dict[str, Any]]] = {
     "silo": {
         "geometry": {"kind": "silo", "width": 60.0, "height": 90.0,
@@ -76,8 +83,9 @@ KIND_DEFAULTS: dict[str, dict[str, dict[str, Any]]] = {
     "linear_split_bottom": {
         "geometry": {"kind": "linear_split_bottom", "width": 40.0, "height": 30.0,
                      "alpha": 0.05, "shear_drift": 0.5, "shear_width": 5.0},
-        "linear": {"start": "stationary", "burn_in": 20, "steps": 200},
+        "linear": {"start": "stationary", "burn_in": 20, "steps": 200, "tracer_length": 20.0},
         "compare": {"exclude_walls": 1.0},
+        **copy.deepcopy(_TRACER_DEFAULTS_3D),
     },
     # the Fenistein-van Hecke cell in grain diameters (R_s = 85 mm, R_o = 105 mm, 0.3 mm
     # grains), no inner cylinder, filled to H = 0.3 R_s
@@ -149,10 +157,11 @@ _CLOSED_CELL = {
 }
 _CLOSED_CELL_COMPARE = {"exclude_walls": (float, _non_negative,
                                           "a distance >= 0 (in units of L)")}
+_SPOT_RADIUS = (float, lambda v: v >= 0.5, "a spot radius R_s >= 0.5 (grain diameters; "
+                "a spot is at least a grain)")
 _TRACER_SCHEMA = {
     "spot": {
-        "radius": (float, lambda v: v >= 0.5, "a spot radius R_s >= 0.5 (grain diameters; "
-                   "a spot is at least a grain)"),
+        "radius": _SPOT_RADIUS,
         "free_volume": (float, lambda v: 0 < v <= GRAIN_AREA, f"a free area V_s in (0, "
                         f"{GRAIN_AREA:.4f}] d^2 (at most one grain, pi d^2/4)"),
         "influence": (str, lambda v: v in INFLUENCES, "one of "
@@ -168,6 +177,14 @@ _TRACER_SCHEMA = {
         "sample_interval": (int, _positive, "an integer >= 1 (spots injected or walked "
                             "between trajectory samples)"),
     },
+}
+_TRACER_SCHEMA_3D = {
+    "spot": {**_TRACER_SCHEMA["spot"],
+             "free_volume": (float, lambda v: 0 < v <= GRAIN_VOLUME, f"a free volume V_s in "
+                             f"(0, {GRAIN_VOLUME:.4f}] d^3 (at most one grain, pi d^3/6)")},
+    "tracers": {**_TRACER_SCHEMA["tracers"],
+                "packing_fraction": (float, lambda v: 0 <= v < 1, "a volume fraction in "
+                                     "[0, 1) filled by tracer grains (0: use count)")},
 }
 KIND_SCHEMA: dict[str, dict[str, dict[str, tuple[type, Any, str]]]] = {
     "silo": {
@@ -209,8 +226,11 @@ KIND_SCHEMA: dict[str, dict[str, dict[str, tuple[type, Any, str]]]] = {
             "shear_drift": (float, _non_negative, "a drift >= 0 along y far from the centre"),
             "shear_width": (float, _positive, "a width > 0 of the tanh shear profile (d)"),
         },
-        "linear": _CLOSED_CELL,
+        "linear": {**_CLOSED_CELL,
+                   "tracer_length": (float, _positive, "a length > 0 (grain diameters) of the "
+                                     "periodic tracer box along y, above 2 [spot] radius")},
         "compare": _CLOSED_CELL_COMPARE,
+        **_TRACER_SCHEMA_3D,
     },
     "split_bottom": {
         "geometry": {
@@ -288,15 +308,16 @@ class LinearConfig:
     start: str
     burn_in: int
     steps: int
+    tracer_length: float
 
 
 @dataclass(frozen=True)
 class SpotConfig:
     step: float
-    radius: float | None = None             # silo, couette
-    free_volume: float | None = None        # silo, couette
-    influence: str | None = None            # silo, couette
-    packing_fraction: float | None = None   # silo, couette
+    radius: float | None = None             # silo, couette, linear_split_bottom
+    free_volume: float | None = None        # d^2 (silo, couette) or d^3 (linear_split_bottom)
+    influence: str | None = None            # silo, couette, linear_split_bottom
+    packing_fraction: float | None = None   # silo, couette, linear_split_bottom
 
 
 @dataclass(frozen=True)
@@ -306,11 +327,11 @@ class TracersConfig:
     initial: str
     sample_interval: int
 
-    def number(self, area: float) -> int:
-        """Tracers in a cell of ``area``: ``count``, or as many grains as cover the
-        ``packing_fraction`` of it."""
+    def number(self, size: float, grain: float = GRAIN_AREA) -> int:
+        """Tracers in a cell of ``size`` (an area, or a volume with ``grain`` =
+        ``GRAIN_VOLUME``): ``count``, or as many grains as fill its ``packing_fraction``."""
         if self.packing_fraction > 0:
-            return int(round(self.packing_fraction * area / GRAIN_AREA))
+            return int(round(self.packing_fraction * size / grain))
         return self.count
 
 
@@ -392,7 +413,7 @@ class Config:
     material: MaterialConfig | None = None      # couette, split_bottom
     couette: CouetteConfig | None = None        # couette
     linear: LinearConfig | None = None          # linear_split_bottom
-    tracers: TracersConfig | None = None        # silo, couette
+    tracers: TracersConfig | None = None        # silo, couette, linear_split_bottom
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """The configuration as nested dicts, without the sections and keys its geometry
@@ -506,15 +527,17 @@ def _check_silo(c: Config) -> None:
                    "half the smaller of width and height", min(g.width, g.height) / 2)
 
 
-def _check_tracers(c: Config, area: float, cell: str, limit_words: str, limit: float) -> None:
-    """[tracers] and the spot's influence in a cell of ``area`` (``cell`` in words): the
-    tracers fit at the packing fraction, R_s < ``limit``, the samples fit in memory."""
+def _check_tracers(c: Config, area: float, cell: str, limit_words: str, limit: float,
+                   grain: float = GRAIN_AREA, components: int = 2) -> None:
+    """[tracers] and the spot's influence in a cell of ``area`` (``cell`` in words; a
+    volume with ``grain`` = ``GRAIN_VOLUME``): the tracers fit at the packing fraction,
+    R_s < ``limit``, the samples (``components`` per tracer) fit in memory."""
     t, s = c.tracers, c.spot
     if t.count and t.packing_fraction:
         raise ConfigError(f"[tracers] count = {t.count}, packing_fraction = "
                           f"{_fmt(t.packing_fraction)}: give one of them, the other 0")
-    n = t.number(area)
-    fit = int(s.packing_fraction * area / GRAIN_AREA)
+    n = t.number(area, grain)
+    fit = int(s.packing_fraction * area / grain)
     if n > fit:
         key = "packing_fraction" if t.packing_fraction else "count"
         raise ConfigError(f"[tracers] {key} = {_fmt(getattr(t, key))}: {n} tracer grains do "
@@ -524,9 +547,10 @@ def _check_tracers(c: Config, area: float, cell: str, limit_words: str, limit: f
         raise ConfigError(f"[spot] radius = {_fmt(s.radius)}: must be below {limit_words} "
                           f"({limit:g})")
     samples = c.run.spots // t.sample_interval + 2
-    if n and 16 * n * samples > MAX_TRAJECTORY_BYTES:
+    size = 8 * components * n * samples
+    if n and size > MAX_TRAJECTORY_BYTES:
         raise ConfigError(f"[tracers] sample_interval = {t.sample_interval}: {samples} samples "
-                          f"of {n} tracers take {16 * n * samples / 2**30:.1f} GiB, more than "
+                          f"of {n} tracers take {size / 2**30:.1f} GiB, more than "
                           f"{MAX_TRAJECTORY_BYTES / 2**30:g} GiB; sample less often")
 
 
@@ -568,6 +592,16 @@ def _check_linear(c: Config) -> None:
     if c.walk.rule != "seed":
         raise ConfigError(f"[walk] rule = {_fmt(c.walk.rule)}: the linear cell has a "
                           f"prescribed drift, not a stress field; allowed: 'seed'")
+    g, length = c.geometry, c.linear.tracer_length
+    if c.tracers.number(g.width * g.height * length, GRAIN_VOLUME) and \
+            c.spot.radius >= length / 2:
+        raise ConfigError(f"[linear] tracer_length = {_fmt(length)}: must exceed twice "
+                          f"[spot] radius = {_fmt(c.spot.radius)} (the tracer box is periodic "
+                          f"in y, and a spot must not reach a tracer twice)")
+    _check_tracers(c, g.width * g.height * length,
+                   f"{g.width:g} x {length:g} x {g.height:g} d tracer box",
+                   "half the smaller of width and height", min(g.width, g.height) / 2,
+                   GRAIN_VOLUME, 3)
 
 
 def _check_split_bottom(c: Config) -> None:

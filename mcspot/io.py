@@ -203,8 +203,10 @@ def _write_h5md(f, t: dict) -> None:
     creator.attrs["version"] = __version__
     p = f.create_group("particles/tracers")
     box = p.create_group("box")
-    box.attrs["dimension"] = np.int32(2)
-    box.attrs["boundary"] = np.array([b"none", b"none"])
+    dimension = len(t["edges"])
+    box.attrs["dimension"] = np.int32(dimension)
+    box.attrs["boundary"] = np.array([b.encode() for b in t.get("boundary",
+                                                                ["none"] * dimension)])
     _dataset(box, "edges", np.asarray(t["edges"], dtype=float))
     _dataset(box, "origin", np.asarray(t["origin"], dtype=float))
     pos = p.create_group("position")

@@ -21,8 +21,8 @@ from functools import cached_property
 
 import numpy as np
 
-from . import kernels
-from .config import Config
+from . import kernels, tracers as tr
+from .config import GRAIN_VOLUME, Config
 from .cells import ClosedCellSums
 from .grid import Grid
 from .stats import weighted_line_slope
@@ -33,12 +33,16 @@ FIELDS = {
     "velocity_y": ("d/step", "bare grain velocity along the cell"),
     "velocity_z": ("d/step", "bare grain velocity, vertical"),
 }
+TRACER_FIELDS = {
+    f"tracer_velocity_{c}": ("d/step", f"tracer velocity, {c} component, in the units of "
+                             f"velocity_{c} (so: velocity_{c} smoothed by the normalised "
+                             f"influence function)") for c in "xyz"}
 TABLE_NODES = 8193
+SMOOTHING_SUBCELLS = 8       # fine cells per bin and direction on which ŵ * u_y is computed
 
 
 @dataclass(frozen=True, eq=False)
 class LinearSplitBottom:
-    FIELDS = FIELDS
     NUISANCE = "outer amplitude - 1"
 
     width: float
@@ -53,20 +57,40 @@ class LinearSplitBottom:
     steps: int
     grid: Grid
     exclude_walls: float
+    tracer_length: float = 1.0
+    tracers: tr.TracerSetup | None = None
+
+    @property
+    def FIELDS(self) -> dict:
+        return {**FIELDS, **TRACER_FIELDS} if self.tracers else FIELDS
 
     @classmethod
     def from_config(cls, cfg: Config) -> "LinearSplitBottom":
-        g, c = cfg.geometry, cfg.linear
+        g, c, sp = cfg.geometry, cfg.linear, cfg.spot
         half = g.width / 2
+        n = cfg.tracers.number(g.width * g.height * c.tracer_length, GRAIN_VOLUME)
+        setup = tr.TracerSetup(tr.Influence(sp.influence, sp.radius, sp.free_volume,
+                                            sp.packing_fraction, dimension=3),
+                               n, cfg.tracers.initial, cfg.tracers.sample_interval) if n else None
         return cls(g.width, g.height, g.alpha, g.shear_drift, g.shear_width, cfg.spot.step,
                    cfg.walk.substeps, c.start, c.burn_in, c.steps,
                    Grid.covering(-half, half, 0.0, g.height, cfg.grid.spacing),
-                   cfg.compare.exclude_walls)
+                   cfg.compare.exclude_walls, c.tracer_length, setup)
 
     def describe(self) -> str:
         parts = f", {self.substeps} sub-steps" if self.substeps > 1 else ""
-        return (f"linear split-bottom {self.width:g} x {self.height:g} d, alpha = {self.alpha:g}, "
+        text = (f"linear split-bottom {self.width:g} x {self.height:g} d, alpha = {self.alpha:g}, "
                 f"L = {self.step:g} d, seed rule{parts}")
+        t = self.tracers
+        if t:
+            text += (f"; {t.count} tracers ({t.initial}) in a {self.tracer_length:g} d periodic "
+                     f"box, {t.influence.kind} influence, R_s = {t.influence.radius:g} d, "
+                     f"V_s = {t.influence.free_volume:g} d^3")
+        return text
+
+    @property
+    def tracer_volume(self) -> float:
+        return self.width * self.height * self.tracer_length
 
     @cached_property
     def drift_table(self):
@@ -106,12 +130,36 @@ class LinearSplitBottom:
         norm = fx.mean() * g.mean()
         rho = np.outer(fx, g) / norm
         zero = np.zeros(self.grid.shape)
-        return {"spot_density": rho, "velocity_x": zero, "velocity_y": np.outer(uy, g) / norm,
-                "velocity_z": zero}, factor
+        out = {"spot_density": rho, "velocity_x": zero, "velocity_y": np.outer(uy, g) / norm,
+               "velocity_z": zero}
+        if self.tracers:
+            out.update(tracer_velocity_x=zero, tracer_velocity_y=self._smoothed_velocity_y / norm,
+                       tracer_velocity_z=zero)
+        return out, factor
+
+    @cached_property
+    def _smoothed_velocity_y(self) -> np.ndarray:
+        """ŵ * u_y of the continuum (before the normalisation of ``continuum``): u_y on
+        ``SMOOTHING_SUBCELLS``² fine cells per bin (exact cell means in z, of the fine x
+        profile in x), convolved with ŵ integrated along y, averaged back over each bin."""
+        x, _, f, d, rate_z = self._profiles
+        g, k = self.grid, SMOOTHING_SUBCELLS
+        # cell means of u_y(x) = −L d_y f on the fine cells, from its integral on x's cells
+        h = x[1] - x[0]
+        integral = np.concatenate([[0.0], np.cumsum(-self.step * d[:, 1] * f * h)])
+        edges = np.linspace(g.x_lo, g.x_hi, g.nx * k + 1)
+        ux = np.diff(np.interp(edges, np.concatenate([[x[0] - h / 2], x + h / 2]), integral))
+        ux /= np.diff(edges)
+        ez = np.linspace(g.z_lo, g.z_hi, g.nz * k + 1)
+        gz = np.diff(np.exp(rate_z * (ez - ez[-1]))) / (rate_z * np.diff(ez))
+        stencil = self.tracers.influence.normalised_stencil(g.hx / k, g.hz / k)
+        fine = tr.smooth(np.outer(ux, gz), stencil)
+        return fine.reshape(g.nx, k, g.nz, k).mean(axis=(1, 3))
 
     def nuisance_response(self, refine: int = 0) -> dict[str, np.ndarray]:
         fields, _ = self.continuum(refine)
-        return {name: fields[name] for name in ("spot_density", "velocity_y")}
+        names = ("spot_density", "velocity_y", "tracer_velocity_y")
+        return {name: fields[name] for name in names if name in fields}
 
     def initial_positions(self, rng: np.random.Generator, n: int):
         if self.start == "uniform":
@@ -130,10 +178,27 @@ class LinearSplitBottom:
         sums = np.zeros((*self.grid.shape, 4))
         table, x0, dx = self.drift_table
         g = self.grid
-        steps = kernels.walk_closed_box(rng, x, z, self.burn_in, self.steps, self.substeps,
-                                        self.step, g.x_lo, g.x_hi, g.z_lo, g.z_hi, table, x0, dx,
-                                        g.x_lo, g.z_lo, g.hx, g.hz, sums)
-        return ClosedCellSums.from_kernel(sums, n_spots, steps, self.substeps)
+        y, state, cells, influence, tsums, samples, interval = self._tracer_state(rng, n_spots)
+        steps, updates = kernels.walk_closed_box(
+            rng, x, z, self.burn_in, self.steps, self.substeps, self.step, g.x_lo, g.x_hi,
+            g.z_lo, g.z_hi, table, x0, dx, g.x_lo, g.z_lo, g.hx, g.hz, sums,
+            y, state, cells, influence, tsums, samples, interval)
+        run = tr.TracerRun(samples, np.full(len(state[0]), -1, dtype=np.int64), tsums,
+                           updates) if self.tracers else None
+        return ClosedCellSums.from_kernel(sums, n_spots, steps, self.substeps, run)
+
+    def _tracer_state(self, rng, n_spots):
+        """The kernel's tracer arguments (``tracers.no_tracers_3d()`` when there are none):
+        tracer starts, then the spots' y, both drawn after the spots' (x, z)."""
+        t = self.tracers
+        if not t:
+            return tr.no_tracers_3d()
+        g = self.grid
+        tx, ty, tz = tr.initial_positions_box3d(rng, t.count, t.initial, g.x_lo, g.x_hi,
+                                                self.tracer_length, self.height)
+        y = self.tracer_length * rng.random(n_spots)
+        return tr.tracer_arguments_3d(t, tx, ty, tz, y, (g.x_lo, g.x_hi, g.z_lo, g.z_hi),
+                                      self.tracer_length, g.shape, n_spots)
 
     @staticmethod
     def realization_scalars(sums) -> dict[str, float]:
@@ -145,20 +210,59 @@ class LinearSplitBottom:
 
     def fields(self, sums: ClosedCellSums) -> dict[str, np.ndarray]:
         scale = self.grid.nx * self.grid.nz / sums.steps        # mean density 1, equal bins
-        return {"spot_density": scale * sums.occupancy,
-                "velocity_x": -scale * sums.flux[..., 0],
-                "velocity_y": -scale * sums.flux[..., 1],
-                "velocity_z": -scale * sums.flux[..., 2]}
+        out = {"spot_density": scale * sums.occupancy,
+               "velocity_x": -scale * sums.flux[..., 0],
+               "velocity_y": -scale * sums.flux[..., 1],
+               "velocity_z": -scale * sums.flux[..., 2]}
+        if sums.tracers is not None:
+            # Σ Δp in a bin over its mean number of tracers, times φ_p / V_s and the
+            # velocities' scale: ŵ * velocity in velocity's units (0 where no tracer was)
+            inf = self.tracers.influence
+            count = self.tracer_counts(sums.tracers.samples)
+            factor = np.divide(self.tracer_volume * inf.packing_fraction
+                               / (sums.steps * inf.free_volume), count,
+                               out=np.zeros_like(count), where=count > 0)
+            for k, c in enumerate("xyz"):
+                out[f"tracer_velocity_{c}"] = factor * sums.tracers.flux[..., k]
+        return out
+
+    def tracer_counts(self, samples: np.ndarray) -> np.ndarray:
+        """Tracers per (x, z) bin (all y), averaged over the samples but the last."""
+        g = self.grid
+        inside = samples[:-1] if len(samples) > 1 else samples
+        counts, _, _ = np.histogram2d(inside[..., 0].ravel(), inside[..., 2].ravel(),
+                                      bins=(g.x_edges, g.z_edges))
+        return counts / len(inside)
+
+    def tracer_summary(self, run: tr.TracerRun, b_p_values=()) -> dict:
+        """What the result file keeps of the first realization's tracers: trajectories
+        (x, y, z), y in the periodic tracer box, sampled every ``sample_interval`` spots
+        walked; no dispersion (b_p is the silo's)."""
+        t = self.tracers
+        step = np.arange(run.samples.shape[0], dtype=np.int64) * t.sample_interval
+        return {"samples": run.samples, "exit_step": run.exit_step, "step": step,
+                "time": step * (self.steps / self.tracer_volume),
+                "edges": [self.width, self.tracer_length, self.height],
+                "origin": [-self.width / 2, 0.0, 0.0], "boundary": ["none", "periodic", "none"],
+                "step_unit": "spots walked",
+                "time_unit": "spot steps per unit volume (recorded steps / tracer box volume)",
+                "value_description": "(x, y, z) per sample and tracer; y periodic in the "
+                                     "tracer box", "dispersion": None,
+                "b_p": float("nan"), "b_p_sem": float("nan"), "fit_fall": float("nan")}
 
     def comparison_mask(self, compare, field: str = "") -> np.ndarray:
         """Bins whose centres lie at least ``exclude_walls`` L from the surface, where the
-        density sits (the wall layer the continuum does not resolve)."""
-        keep = self.grid.z <= self.height - compare.exclude_walls * self.step
+        density sits (the wall layer the continuum does not resolve); for the tracer fields
+        R_s further, since they smooth the bare fields' wall layer by R_s."""
+        margin = compare.exclude_walls * self.step
+        if field.startswith("tracer_") and self.tracers:
+            margin += self.tracers.influence.radius
+        keep = self.grid.z <= self.height - margin
         return np.broadcast_to(keep[None, :], self.grid.shape)
 
-    @staticmethod
-    def comparison_region(compare) -> str:
-        return f"bins with centres at least {compare.exclude_walls:g} L below the surface"
+    def comparison_region(self, compare) -> str:
+        extra = " (tracer fields: R_s more)" if self.tracers else ""
+        return f"bins with centres at least {compare.exclude_walls:g} L below the surface{extra}"
 
     def centre_columns(self) -> np.ndarray:
         """The one or two columns of bins nearest the centre plane x = 0."""

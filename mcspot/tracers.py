@@ -9,10 +9,15 @@ for tracers spread uniformly at n per unit area, each standing for the grain are
 - uniform: w = V_s / (φ_p π R_s²) for r < R_s;
 - gaussian: w = w₀ exp(−r² / 2σ²) for r < R_s, σ = R_s / 2, with
   w₀ = V_s / (φ_p 2πσ² (1 − exp(−R_s² / 2σ²))).
+
+In 3D (``dimension`` 3, the linear split-bottom cell) V_s is a volume and φ_p ∫ w dV = V_s:
+w = V_s / (φ_p (4/3)π R_s³), or w₀ = V_s / (φ_p (2π)^{3/2} σ³ (erf(a/√2) − √(2/π) a e^{−a²/2}))
+with a = R_s / σ.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from math import erf
 
 import numpy as np
 
@@ -33,6 +38,7 @@ class Influence:
     radius: float
     free_volume: float
     packing_fraction: float
+    dimension: int = 2
 
     @property
     def sigma(self) -> float:
@@ -41,11 +47,17 @@ class Influence:
     @property
     def peak(self) -> float:
         """w₀: w at r = 0."""
-        area = self.free_volume / self.packing_fraction       # ∫ w dA
+        size = self.free_volume / self.packing_fraction       # ∫ w dA, or ∫ w dV in 3D
+        r, s = self.radius, self.sigma
+        if self.dimension == 3:
+            if self.kind == "uniform":
+                return size / (4.0 / 3.0 * np.pi * r ** 3)
+            a = r / s
+            return size / ((2.0 * np.pi) ** 1.5 * s ** 3
+                           * (erf(a / np.sqrt(2.0)) - np.sqrt(2.0 / np.pi) * a * np.exp(-a * a / 2)))
         if self.kind == "uniform":
-            return area / (np.pi * self.radius ** 2)
-        s2 = self.sigma ** 2
-        return area / (2.0 * np.pi * s2 * (1.0 - np.exp(-self.radius ** 2 / (2.0 * s2))))
+            return size / (np.pi * r ** 2)
+        return size / (2.0 * np.pi * s ** 2 * (1.0 - np.exp(-r ** 2 / (2.0 * s ** 2))))
 
     def kernel_args(self) -> tuple:
         """(kind code, R_s, w₀, 1/2σ²) for ``kernels.tracers``."""
@@ -60,9 +72,19 @@ class Influence:
         return kernels.influence_field(kind, np.ascontiguousarray(r2.ravel()), radius * radius,
                                        w0, inv_two_sigma2).reshape(r2.shape)
 
+    def projected(self, r2: np.ndarray, nodes: int = 32) -> np.ndarray:
+        """∫ w dy at squared distances ``r2`` in the (x, z) plane (3D): w of the sphere
+        integrated along y over its chord, |y| < √(R_s² − r2), by Gauss-Legendre nodes."""
+        r2 = np.asarray(r2, dtype=float)
+        g, gw = np.polynomial.legendre.leggauss(nodes)
+        half = np.sqrt(np.maximum(self.radius ** 2 - r2, 0.0))
+        y = half[..., None] * g
+        return (self(r2[..., None] + y * y) * gw).sum(axis=-1) * half
+
     def normalised_stencil(self, hx: float, hz: float, oversample: int = 8) -> np.ndarray:
         """ŵ = φ_p w / V_s (unit integral) integrated over cells of hx × hz centred on a
-        cell-centred stencil, by ``oversample``² midpoint sub-cells per cell."""
+        cell-centred stencil, by ``oversample``² midpoint sub-cells per cell (in 3D, ŵ
+        integrated along y first: the smoothing of fields that do not depend on y)."""
         nx = int(np.ceil(self.radius / hx - 0.5)) + 1
         nz = int(np.ceil(self.radius / hz - 0.5)) + 1
         sub_x = (np.arange(oversample) + 0.5) / oversample - 0.5
@@ -70,7 +92,8 @@ class Influence:
         xs = (np.arange(-nx, nx + 1)[:, None] + sub_x[None, :]).ravel() * hx
         zs = (np.arange(-nz, nz + 1)[:, None] + sub_z[None, :]).ravel() * hz
         r2 = xs[:, None] ** 2 + zs[None, :] ** 2
-        w = self(r2) * (hx * hz / oversample ** 2) * self.packing_fraction / self.free_volume
+        w = self.projected(r2) if self.dimension == 3 else self(r2)
+        w = w * (hx * hz / oversample ** 2) * self.packing_fraction / self.free_volume
         return w.reshape(2 * nx + 1, oversample, 2 * nz + 1, oversample).sum(axis=(1, 3))
 
 
@@ -272,3 +295,56 @@ def mean_over_realizations(values, first: float, first_sem: float) -> tuple[floa
     if len(v) < 2:
         return float(first), float(first_sem), 1
     return float(v.mean()), float(v.std(ddof=1) / np.sqrt(len(v))), len(v)
+
+
+def initial_positions_box3d(rng: np.random.Generator, n: int, start: str, x_left: float,
+                            x_right: float, length: float, height: float):
+    """``n`` tracers in the box [x_left, x_right] × [0, length) × [0, height]: uniform at
+    random, or a cubic-ish lattice (cell centres) filled layer by layer from the bottom."""
+    width = x_right - x_left
+    if start == "random":
+        return x_left + width * rng.random(n), length * rng.random(n), height * rng.random(n)
+    h = (width * length * height / n) ** (1.0 / 3.0)
+    nx, ny = max(1, int(round(width / h))), max(1, int(round(length / h)))
+    nz = -(-n // (nx * ny))
+    k = np.arange(n)
+    return (x_left + (k % nx + 0.5) * width / nx, ((k // nx) % ny + 0.5) * length / ny,
+            (k // (nx * ny) + 0.5) * height / nz)
+
+
+def box_cells_3d(tx, ty, tz, bounds, length: float, radius: float) -> tuple:
+    """The kernels' 3D cell list (``kernels.tracers3d``) over ``bounds`` = (x_lo, x_hi, z_lo,
+    z_hi) and the period ``length`` in y, cells at least ``radius`` on a side, linked from
+    the tracers' positions."""
+    x_lo, x_hi, z_lo, z_hi = bounds
+    dims = np.array([max(1, int((x_hi - x_lo) // radius)), max(1, int(length // radius)),
+                     max(1, int((z_hi - z_lo) // radius))], dtype=np.int64)
+    geo = np.array([x_lo, z_lo, (x_hi - x_lo) / dims[0], length / dims[1],
+                    (z_hi - z_lo) / dims[2], length])
+    n = len(tx)
+    cells = (np.full(int(dims.prod()), -1, dtype=np.int64), np.empty(n, dtype=np.int64),
+             np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
+             np.empty(n, dtype=np.int64), np.empty(n), geo, dims)
+    kernels.build_cells_3d(tx, ty, tz, cells)
+    return cells
+
+
+def no_tracers_3d(length: float = 1.0) -> tuple:
+    """The 3D box walk's tracer arguments without tracers: (y_start, tracers, cells,
+    influence, tsums, samples, sample_interval)."""
+    none = np.empty(0)
+    index = np.empty(0, dtype=np.int64)
+    cells = (np.full(1, -1, dtype=np.int64), index, index, index, index, none,
+             np.array([0.0, 0.0, 1.0, length, 1.0, length]), np.ones(3, dtype=np.int64))
+    return (none, (none, none, none), cells, (0, 1.0, 0.0, 1.0), np.zeros((1, 1, 3)),
+            np.empty((0, 0, 3)), 1)
+
+
+def tracer_arguments_3d(setup: "TracerSetup", tx, ty, tz, y_start, bounds, length: float,
+                        bins_shape, n_spots) -> tuple:
+    """The 3D box walk's tracer arguments for tracers starting at (tx, ty, tz) and spots at
+    y_start."""
+    cells = box_cells_3d(tx, ty, tz, bounds, length, setup.influence.radius)
+    samples = np.full((-(-n_spots // setup.sample_interval) + 1, setup.count, 3), np.nan)
+    return (y_start, (tx, ty, tz), cells, setup.influence.kernel_args(),
+            np.zeros((*bins_shape, 3)), samples, setup.sample_interval)

@@ -10,6 +10,7 @@ from .steps import (drift_direction, linear_cell_drift, mcp_drift_direction,
                     slipline_step_from_choice, slipline_substep)
 from .tracers import (GAUSSIAN, UNIFORM, build_cells, influence, influence_field, move_tracers,
                       move_tracers_annulus, sync_positions)
+from .tracers3d import build_cells_3d, move_tracers_box3d
 from .walk2d import box_step, credit_step, walk_box, walk_box_seed_rule
 from .walk_box3d import linear_cell_table, walk_closed_box
 from .walk_split_bottom import split_bottom_drift_field, walk_split_bottom
@@ -22,7 +23,7 @@ __all__ = ["drift_direction", "mcp_drift_direction", "seed_rule_moment_field",
            "slipline_step_from_choice", "slipline_substep",
            "bin_index", "reflect_into", "walk_box_seed_rule", "walk_box", "box_step", "credit_step",
            "GAUSSIAN", "UNIFORM", "build_cells", "influence", "influence_field", "move_tracers",
-           "move_tracers_annulus", "sync_positions",
+           "move_tracers_annulus", "sync_positions", "build_cells_3d", "move_tracers_box3d",
            "SEED_RULE", "SLIPLINE_RULE", "annulus_moment_field", "annulus_step_table",
            "reflect_radially", "table_row", "walk_annulus",
            "linear_cell_drift", "linear_cell_table", "walk_closed_box",

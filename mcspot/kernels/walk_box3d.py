@@ -1,6 +1,7 @@
 """Closed 3D box walks: walls at x_left, x_right, bottom z_bottom and surface z_top all
 reflecting, periodic along y (the linear split-bottom cell). Nothing depends on y, so the
-state is (x, z) and the y displacement is only credited to the flux.
+state is (x, z) and the y displacement is only credited to the flux; with tracers the spot
+also carries y, modulo the tracer box's period, because the tracers it moves have one.
 
 Each spot step, seed rule ΔR = L (d(x) + ξ) in 3D with d tabulated over x (nearest node), is
 taken in ``substeps`` equal parts, each credited at its (folded) midpoint like the 2D walks:
@@ -11,15 +12,25 @@ import numpy as np
 from .jit import kernel
 from .steps import linear_cell_drift, seed_rule_step
 from .fold import bin_index, reflect_into
+from .tracers3d import move_tracers_box3d, record_sample_3d
 
 
 @kernel
 def walk_closed_box(rng, x_start, z_start, burn_in, steps, substeps, step,
                     x_left, x_right, z_bottom, z_top, drift_table, table_x0, table_dx,
-                    bins_x0, bins_z0, bins_hx, bins_hz, sums):
+                    bins_x0, bins_z0, bins_hx, bins_hz, sums,
+                    y_start, tracers, cells, influence, tsums, samples, sample_interval):
     """Walk each spot from (x_start[k], z_start[k]); ``sums[ix, iz]`` accumulates
     (occupancy, ΔR_x, ΔR_y, ΔR_z) over the ``steps`` recorded spot steps after ``burn_in``.
-    Returns the number of recorded spot steps."""
+
+    Tracers (none when ``tracers[0]`` is empty): ``tracers`` = (tx, ty, tz), ``cells`` as
+    in ``kernels.tracers3d`` (its period along y is the spots' too), spots starting at
+    y_start[k]; every recorded part moves them by its credited displacement at its folded
+    midpoint; ``influence`` = (kind, radius, w0, 1/2σ²); their displacements go to
+    ``tsums[ix, iz]``, their positions to ``samples[k]`` before spot k·``sample_interval``
+    and after the last spot.
+
+    Returns (recorded spot steps, tracer updates)."""
     nx = sums.shape[0]
     nz = sums.shape[1]
     inv_hx = 1.0 / bins_hx
@@ -30,9 +41,18 @@ def walk_closed_box(rng, x_start, z_start, burn_in, steps, substeps, step,
     inv_root = 1.0 / np.sqrt(substeps)
     part = step * inv_root
     start_recording = burn_in * substeps
-    for k in range(x_start.shape[0]):
+    tx, ty, tz = tracers
+    kind, radius, w0, inv_two_sigma2 = influence
+    has_tracers = tx.shape[0] > 0
+    length = cells[6][5]
+    updates = 0
+    n_spots = x_start.shape[0]
+    for k in range(n_spots):
+        if has_tracers and k % sample_interval == 0:
+            record_sample_3d(samples, k // sample_interval, tx, ty, tz)
         x = x_start[k]
         z = z_start[k]
+        y = y_start[k] if has_tracers else 0.0
         for t in range((burn_in + steps) * substeps):
             i = min(max(int((x - table_x0) * inv_dx + 0.5), 0), last)
             # a part is a seed-rule step of L/√n with drift d/√n: L (d/n + ξ/√n)
@@ -49,9 +69,19 @@ def walk_closed_box(rng, x_start, z_start, burn_in, steps, substeps, step,
                 sums[ix, iz, 1] += px * sx
                 sums[ix, iz, 2] += sy
                 sums[ix, iz, 3] += pz * sz
+                if has_tracers:
+                    updates += move_tracers_box3d(
+                        mx, (y + 0.5 * sy) % length, mz, px * sx, sy, pz * sz, kind, radius,
+                        w0, inv_two_sigma2, tx, ty, tz, cells, x_left, x_right, z_bottom,
+                        z_top, tsums, bins_x0, bins_z0, inv_hx, inv_hz)
             x, _ = reflect_into(x + sx, x_left, x_right)
             z, _ = reflect_into(z + sz, z_bottom, z_top)
-    return x_start.shape[0] * steps
+            if has_tracers:
+                y = (y + sy) % length
+    if has_tracers:
+        record_sample_3d(samples, (n_spots + sample_interval - 1) // sample_interval, tx, ty,
+                         tz)
+    return n_spots * steps, updates
 
 
 @kernel

@@ -1,0 +1,130 @@
+"""Grain tracers in the closed 3D box (linear split-bottom cell): walls at x_left, x_right,
+bottom z_bottom and surface z_top reflecting, periodic along y with period ``length``.
+
+A walk part ΔR credited at m moves each tracer p with |p − m| < R (nearest periodic image
+in y) by Δp = −w(|p − m|) ΔR, all tracers from their positions before the part.
+
+Neighbour search: a cell list of cells at least R on a side, as doubly linked lists, so
+that a tracer within R of m lies in the 3 × 3 × 3 cells around m's cell. A part first
+gathers the tracers within R (positions before the part), then moves them and relinks
+those that changed cell. ``cells`` = (head, nxt, prv, cell_of, hits, hit_w, geo, dims):
+head[c] the first tracer of cell c (−1: empty), nxt/prv the list links, cell_of the cell of
+each tracer, hits/hit_w scratch for the gathered tracers and their w; geo = (x0, z0, hx,
+hy, hz, length), dims = (ncx, ncy, ncz); cell (a, b, c) = (a·ncy + b)·ncz + c.
+"""
+import numpy as np
+
+from .jit import inline_kernel, kernel
+from .fold import bin_index, reflect_into
+from .tracers import influence
+
+
+@inline_kernel
+def cell_of_point(x, y, z, geo, dims):
+    a = bin_index(x, geo[0], 1.0 / geo[2], dims[0])
+    b = bin_index(y, 0.0, 1.0 / geo[3], dims[1])
+    c = bin_index(z, geo[1], 1.0 / geo[4], dims[2])
+    return (a * dims[1] + b) * dims[2] + c
+
+
+@inline_kernel
+def link(i, c, head, nxt, prv, cell_of):
+    nxt[i] = head[c]
+    prv[i] = -1
+    if head[c] >= 0:
+        prv[head[c]] = i
+    head[c] = i
+    cell_of[i] = c
+
+
+@inline_kernel
+def unlink(i, head, nxt, prv, cell_of):
+    if prv[i] >= 0:
+        nxt[prv[i]] = nxt[i]
+    else:
+        head[cell_of[i]] = nxt[i]
+    if nxt[i] >= 0:
+        prv[nxt[i]] = prv[i]
+
+
+@kernel
+def build_cells_3d(tx, ty, tz, cells):
+    """Link every tracer into the cell of its position."""
+    head, nxt, prv, cell_of, geo, dims = (cells[0], cells[1], cells[2], cells[3], cells[6],
+                                          cells[7])
+    head[:] = -1
+    for i in range(tx.shape[0] - 1, -1, -1):
+        link(i, cell_of_point(tx[i], ty[i], tz[i], geo, dims), head, nxt, prv, cell_of)
+
+
+@inline_kernel
+def periodic_offset(d, length):
+    """``d`` (|d| ≤ length) as its nearest periodic image."""
+    if d > 0.5 * length:
+        return d - length
+    if d < -0.5 * length:
+        return d + length
+    return d
+
+
+@kernel
+def move_tracers_box3d(mx, my, mz, dx, dy, dz, kind, radius, w0, inv_two_sigma2, tx, ty, tz,
+                       cells, x_left, x_right, z_bottom, z_top, tsums, bins_x0, bins_z0,
+                       inv_hx, inv_hz):
+    """Move the tracers within ``radius`` of (mx, my, mz) by −w ΔR for the part
+    ΔR = (dx, dy, dz): mirrored in the walls, the bottom and the surface, y taken modulo
+    the period. ``tsums[ix, iz]`` accumulates the displacements, in the (x, z) bin of the
+    tracer's position before the move. Returns the number of tracers moved."""
+    head, nxt, prv, cell_of, hits, hit_w, geo, dims = cells
+    length = geo[5]
+    ncx, ncy, ncz = dims[0], dims[1], dims[2]
+    radius2 = radius * radius
+    a = bin_index(mx, geo[0], 1.0 / geo[2], ncx)
+    b = bin_index(my, 0.0, 1.0 / geo[3], ncy)
+    c = bin_index(mz, geo[1], 1.0 / geo[4], ncz)
+    # with fewer than 3 cells along y, b − 1 and b + 1 would be one cell, scanned twice
+    b_lo, b_hi = (b - 1, b + 1) if ncy >= 3 else (0, ncy - 1)
+    found = 0
+    for ia in range(max(a - 1, 0), min(a + 1, ncx - 1) + 1):
+        for jb in range(b_lo, b_hi + 1):
+            ib = jb % ncy
+            for ic in range(max(c - 1, 0), min(c + 1, ncz - 1) + 1):
+                i = head[(ia * ncy + ib) * ncz + ic]
+                while i >= 0:
+                    rx = tx[i] - mx
+                    ry = periodic_offset(ty[i] - my, length)
+                    rz = tz[i] - mz
+                    r2 = rx * rx + ry * ry + rz * rz
+                    if r2 < radius2:
+                        hits[found] = i
+                        hit_w[found] = influence(kind, r2, radius2, w0, inv_two_sigma2)
+                        found += 1
+                    i = nxt[i]
+    for k in range(found):
+        i = hits[k]
+        w = hit_w[k]
+        ix = bin_index(tx[i], bins_x0, inv_hx, tsums.shape[0])
+        iz = bin_index(tz[i], bins_z0, inv_hz, tsums.shape[1])
+        tsums[ix, iz, 0] -= w * dx
+        tsums[ix, iz, 1] -= w * dy
+        tsums[ix, iz, 2] -= w * dz
+        x, _ = reflect_into(tx[i] - w * dx, x_left, x_right)
+        z, _ = reflect_into(tz[i] - w * dz, z_bottom, z_top)
+        y = (ty[i] - w * dy) % length
+        tx[i] = x
+        ty[i] = y
+        tz[i] = z
+        cell = cell_of_point(x, y, z, geo, dims)
+        if cell != cell_of[i]:
+            unlink(i, head, nxt, prv, cell_of)
+            link(i, cell, head, nxt, prv, cell_of)
+    return found
+
+
+@kernel
+def record_sample_3d(samples, k, tx, ty, tz):
+    """Positions into ``samples[k]``."""
+    for i in range(tx.shape[0]):
+        samples[k, i, 0] = tx[i]
+        samples[k, i, 1] = ty[i]
+        samples[k, i, 2] = tz[i]
