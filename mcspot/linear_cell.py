@@ -88,6 +88,18 @@ class LinearSplitBottom:
                      f"V_s = {t.influence.free_volume:g} d^3")
         return text
 
+    def warnings(self) -> list[str]:
+        t = self.tracers
+        if not t:
+            return []
+        per_bin = t.count / (self.grid.nx * self.grid.nz)
+        if per_bin >= 5:
+            return []
+        return [f"[tracers]: {per_bin:.2g} tracers per (x, z) bin on average; a bin left "
+                f"without tracers counts 0 in the tracer fields, which biases them low by "
+                f"about exp(-{per_bin:.2g}) = {math.exp(-per_bin):.2g} (more tracers, a longer "
+                f"[linear] tracer_length or coarser bins avoid it)"]
+
     @property
     def tracer_volume(self) -> float:
         return self.width * self.height * self.tracer_length
@@ -189,14 +201,16 @@ class LinearSplitBottom:
 
     def _tracer_state(self, rng, n_spots):
         """The kernel's tracer arguments (``tracers.no_tracers_3d()`` when there are none):
-        tracer starts, then the spots' y, both drawn after the spots' (x, z)."""
+        tracer starts, then the spots' y, drawn from a child stream of ``rng`` so that the
+        spots walk exactly as without tracers (tracers are passive)."""
         t = self.tracers
         if not t:
             return tr.no_tracers_3d()
         g = self.grid
-        tx, ty, tz = tr.initial_positions_box3d(rng, t.count, t.initial, g.x_lo, g.x_hi,
+        child = rng.spawn(1)[0]
+        tx, ty, tz = tr.initial_positions_box3d(child, t.count, t.initial, g.x_lo, g.x_hi,
                                                 self.tracer_length, self.height)
-        y = self.tracer_length * rng.random(n_spots)
+        y = self.tracer_length * child.random(n_spots)
         return tr.tracer_arguments_3d(t, tx, ty, tz, y, (g.x_lo, g.x_hi, g.z_lo, g.z_hi),
                                       self.tracer_length, g.shape, n_spots)
 

@@ -11,8 +11,8 @@ for tracers spread uniformly at n per unit area, each standing for the grain are
   w₀ = V_s / (φ_p 2πσ² (1 − exp(−R_s² / 2σ²))).
 
 In 3D (``dimension`` 3, the linear split-bottom cell) V_s is a volume and φ_p ∫ w dV = V_s:
-w = V_s / (φ_p (4/3)π R_s³), or w₀ = V_s / (φ_p (2π)^{3/2} σ³ (erf(a/√2) − √(2/π) a e^{−a²/2}))
-with a = R_s / σ.
+w = V_s / (φ_p (4/3)π R_s³), or
+w₀ = V_s / (φ_p (2π)^{3/2} σ³ (erf(a/√2) − √(2/π) a e^{−a²/2})) with a = R_s / σ.
 """
 from __future__ import annotations
 
@@ -53,8 +53,8 @@ class Influence:
             if self.kind == "uniform":
                 return size / (4.0 / 3.0 * np.pi * r ** 3)
             a = r / s
-            return size / ((2.0 * np.pi) ** 1.5 * s ** 3
-                           * (erf(a / np.sqrt(2.0)) - np.sqrt(2.0 / np.pi) * a * np.exp(-a * a / 2)))
+            shape = erf(a / np.sqrt(2.0)) - np.sqrt(2.0 / np.pi) * a * np.exp(-a * a / 2)
+            return size / ((2.0 * np.pi) ** 1.5 * s ** 3 * shape)
         if self.kind == "uniform":
             return size / (np.pi * r ** 2)
         return size / (2.0 * np.pi * s ** 2 * (1.0 - np.exp(-r ** 2 / (2.0 * s ** 2))))
