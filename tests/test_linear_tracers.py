@@ -229,3 +229,13 @@ def test_bad_linear_tracer_setting_exits_2(run_cli, tmp_path):
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "[spot] free_volume = 0.7: must be a free volume" in lines[0]
+
+
+def test_run_file_loads_and_few_tracers_per_bin_warn(repo):
+    import os
+    cfg = config.load(os.path.join(repo, "runs", "linear_tracers.toml"))
+    g = make_geometry(cfg)
+    assert g.tracers.count == 9167 and g.warnings() == []
+    sparse = make_geometry(_cfg("tracers.packing_fraction=0.05"))
+    (line,) = sparse.warnings()
+    assert "0.96 tracers per (x, z) bin" in line and "exp(-0.96) = 0.38" in line
