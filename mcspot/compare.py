@@ -139,12 +139,29 @@ def format_comparison(c: Comparison) -> str:
                      f"{a['continuum_decay_length']:.4g} d "
                      f"({a['continuum_decay_length'] / a['step']:.4f} L)")
     if "slope" in a:
-        lines.append(f"centre-plane slope of ln rho: {a['slope']:.5f} ± {a['slope_sem']:.5f} "
-                     f"per d over {a['slope_range'][0]:g} <= z <= {a['slope_range'][-1]:g} "
+        slope = (f"{a['slope']:.5f} ± {a['slope_sem']:.5f} per d over "
+                 f"{a['slope_range'][0]:g} <= z <= {a['slope_range'][-1]:g}"
+                 if a["slope_range"] else "not fitted (fewer than two heights measured to 10 %)")
+        lines.append(f"centre-plane slope of ln rho: {slope} "
                      f"(2/L = {a['slope_expected']:.5f}); lateral variance "
                      f"{a['lateral_variance']:.3f} d² (continuum {a['lateral_variance_continuum']:.3f}, "
                      f"L/(2 alpha) = {a['lateral_variance_expected']:g}); density ratio over "
                      f"the filling height e^(2H/L) = {a['density_ratio_continuum']:.3g}")
+    if "center" in a:
+        if len(a["center"]):
+            rs, step = a["split_radius"], a["step"]
+            shift = (np.array(a["center"]) - rs) / step
+            width = np.array(a["width"]) / step
+            lines.append(f"shear band, erf fits at {len(shift)} heights: R_c - R_s from "
+                         f"{shift.min():+.3f} to {shift.max():+.3f} L, W from {width.min():.3f} "
+                         f"to {width.max():.3f} L; at z = {a['height'][-1]:.4g} d R_c/R_s = "
+                         f"{a['surface_center'] / rs:.5f} ± {a['surface_center_sem'] / rs:.5f}, "
+                         f"W = {a['surface_width'] / step:.3f} ± "
+                         f"{a['surface_width_sem'] / step:.3f} L; torque minimisation R_c(H)/R_s "
+                         f"= {a['torque_center'] / rs:.4f}, 1 - (H/R_s)^(5/2) = "
+                         f"{a['empirical_center'] / rs:.4f}")
+        else:
+            lines.append("shear band: no height with enough measured bins for an erf fit")
     lines.append(f"verdict: Monte Carlo and continuum {'AGREE' if c.agree else 'DISAGREE'} "
                  f"at significance {c.significance:g} (each test at {c.per_test_threshold:.3g})")
     return "\n".join(lines)

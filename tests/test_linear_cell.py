@@ -100,3 +100,17 @@ def test_numpy_reference_agrees_with_kernel():
         ok = se > 0
         z = (a[name].mean - b[name].mean)[ok] / se[ok]
         assert np.all(2 * sps.t.sf(np.abs(z), df=14) * ok.sum() > 1e-3), (name, np.abs(z).max())
+
+
+def test_compare_reports_an_unfitted_slope(run_cli, tmp_path):
+    """A run too short to measure the centre-plane profile: compare says the slope was not
+    fitted, instead of failing."""
+    out = tmp_path / "tiny.h5"
+    args = ["run", "--no-figure", "--quiet", "-o", str(out)]
+    for a in BASE[:-3] + ["spot.step=3", "geometry.height=24", "run.spots=3",
+                          "run.realizations=2", "linear.steps=5"]:
+        args += ["--set", a]
+    assert run_cli(*args).returncode in (0, 1)
+    proc = run_cli("compare", str(out))
+    assert proc.returncode in (0, 1) and "Traceback" not in proc.stderr, proc.stderr
+    assert "not fitted" in proc.stdout, proc.stdout
