@@ -79,28 +79,15 @@ class Couette:
         return cls(g.inner_radius, g.outer_radius, g.rotation,
                    math.radians(cfg.material.friction_angle), cfg.spot.step, cfg.walk.rule,
                    cfg.walk.backward_fraction, cfg.walk.substeps, c.start, c.burn_in, c.steps,
-                   grid, tracers=cls._tracer_setup(cfg))
-
-    @staticmethod
-    def _tracer_setup(cfg: Config) -> tr.TracerSetup | None:
-        g, sp = cfg.geometry, cfg.spot
-        n = cfg.tracers.number(math.pi * (g.outer_radius ** 2 - g.inner_radius ** 2))
-        if not n:
-            return None
-        return tr.TracerSetup(tr.Influence(sp.influence, sp.radius, sp.free_volume,
-                                           sp.packing_fraction),
-                              n, cfg.tracers.initial, cfg.tracers.sample_interval)
+                   grid, tracers=tr.TracerSetup.from_config(
+                       cfg, math.pi * (g.outer_radius ** 2 - g.inner_radius ** 2)))
 
     def describe(self) -> str:
         parts = f", {self.substeps} sub-steps" if self.substeps > 1 else ""
         text = (f"couette R_i = {self.inner_radius:g}, R_o = {self.outer_radius:g} d, "
                 f"phi = {math.degrees(self.friction_angle):g} deg, L = {self.step:g} d, "
                 f"{self.rule} rule{parts}")
-        t = self.tracers
-        if t:
-            text += (f"; {t.count} tracers ({t.initial}), {t.influence.kind} influence, "
-                     f"R_s = {t.influence.radius:g} d, V_s = {t.influence.free_volume:g} d^2")
-        return text
+        return text + (f"; {self.tracers.describe()}" if self.tracers else "")
 
     @property
     def area(self) -> float:

@@ -22,7 +22,7 @@ from functools import cached_property
 import numpy as np
 
 from . import kernels, tracers as tr
-from .config import GRAIN_VOLUME, Config
+from .config import Config
 from .cells import ClosedCellSums
 from .grid import Grid
 from .stats import weighted_line_slope
@@ -66,12 +66,9 @@ class LinearSplitBottom:
 
     @classmethod
     def from_config(cls, cfg: Config) -> "LinearSplitBottom":
-        g, c, sp = cfg.geometry, cfg.linear, cfg.spot
+        g, c = cfg.geometry, cfg.linear
         half = g.width / 2
-        n = cfg.tracers.number(g.width * g.height * c.tracer_length, GRAIN_VOLUME)
-        setup = tr.TracerSetup(tr.Influence(sp.influence, sp.radius, sp.free_volume,
-                                            sp.packing_fraction, dimension=3),
-                               n, cfg.tracers.initial, cfg.tracers.sample_interval) if n else None
+        setup = tr.TracerSetup.from_config(cfg, g.width * g.height * c.tracer_length, 3)
         return cls(g.width, g.height, g.alpha, g.shear_drift, g.shear_width, cfg.spot.step,
                    cfg.walk.substeps, c.start, c.burn_in, c.steps,
                    Grid.covering(-half, half, 0.0, g.height, cfg.grid.spacing),
@@ -81,11 +78,8 @@ class LinearSplitBottom:
         parts = f", {self.substeps} sub-steps" if self.substeps > 1 else ""
         text = (f"linear split-bottom {self.width:g} x {self.height:g} d, alpha = {self.alpha:g}, "
                 f"L = {self.step:g} d, seed rule{parts}")
-        t = self.tracers
-        if t:
-            text += (f"; {t.count} tracers ({t.initial}) in a {self.tracer_length:g} d periodic "
-                     f"box, {t.influence.kind} influence, R_s = {t.influence.radius:g} d, "
-                     f"V_s = {t.influence.free_volume:g} d^3")
+        if self.tracers:
+            text += f"; {self.tracers.describe()} in a {self.tracer_length:g} d periodic box"
         return text
 
     def warnings(self) -> list[str]:

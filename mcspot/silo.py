@@ -73,13 +73,7 @@ class Silo:
         half = g.width / 2.0
         lo = max(-half, g.orifice_center - g.orifice_width / 2.0)
         hi = min(half, g.orifice_center + g.orifice_width / 2.0)
-        n = cfg.tracers.number(g.width * g.height)
-        setup = None
-        if n:
-            sp = cfg.spot
-            setup = TracerSetup(tr.Influence(sp.influence, sp.radius, sp.free_volume,
-                                             sp.packing_fraction),
-                                n, cfg.tracers.initial, cfg.tracers.sample_interval)
+        setup = TracerSetup.from_config(cfg, g.width * g.height)
         return cls(g.width, g.height, lo, hi, cfg.spot.step, cfg.flow.discharge,
                    cfg.walk.max_steps, Grid.covering(-half, half, 0.0, g.height, cfg.grid.spacing),
                    setup)
@@ -87,11 +81,7 @@ class Silo:
     def describe(self) -> str:
         text = (f"silo {self.width:g} x {self.height:g} d, orifice "
                 f"{self.orifice_hi - self.orifice_lo:g} d, L = {self.step:g} d, seed rule")
-        t = self.tracers
-        if t:
-            text += (f"; {t.count} tracers ({t.initial}), {t.influence.kind} influence, "
-                     f"R_s = {t.influence.radius:g} d, V_s = {t.influence.free_volume:g} d^2")
-        return text
+        return text + (f"; {self.tracers.describe()}" if self.tracers else "")
 
     @property
     def x_left(self) -> float:

@@ -105,6 +105,25 @@ class TracerSetup:
     initial: str
     sample_interval: int
 
+    @classmethod
+    def from_config(cls, cfg, extent: float, dimension: int = 2) -> "TracerSetup | None":
+        """The tracers of a cell of area (``dimension`` 2) or volume (3) ``extent``; None
+        where the run has none."""
+        from .config import GRAIN_AREA, GRAIN_VOLUME
+        n = cfg.tracers.number(extent, GRAIN_AREA if dimension == 2 else GRAIN_VOLUME)
+        if not n:
+            return None
+        sp = cfg.spot
+        return cls(Influence(sp.influence, sp.radius, sp.free_volume, sp.packing_fraction,
+                             dimension=dimension), n, cfg.tracers.initial,
+                   cfg.tracers.sample_interval)
+
+    def describe(self) -> str:
+        """The tracers in the run banner."""
+        i = self.influence
+        return (f"{self.count} tracers ({self.initial}), {i.kind} influence, "
+                f"R_s = {i.radius:g} d, V_s = {i.free_volume:g} d^{i.dimension}")
+
 
 @dataclass(frozen=True)
 class TracerRun:

@@ -12,7 +12,6 @@ head[c] the first tracer of cell c (−1: empty), nxt/prv the list links, cell_o
 each tracer, hits/hit_w scratch for the gathered tracers and their w; geo = (x0, z0, hx,
 hy, hz, length), dims = (ncx, ncy, ncz); cell (a, b, c) = (a·ncy + b)·ncz + c.
 """
-import numpy as np
 
 from .jit import inline_kernel, kernel
 from .fold import bin_index, reflect_into
