@@ -30,7 +30,7 @@ when Ω R_b equals the jump of the spot-driven u_θ across R_b, which fixes the 
 spot-driven velocity in each slice (the layer approximation normalises each slice to its own
 driving, as the Couette cell is normalised to its wall speed): ω = u_θ / (Ω r) is 1 deep in
 the inner ring and 0 deep in the outer ring. The jump is taken from the continuum solution
-(−2 L d_θ(R_b⁺) ρ(R_b, z)), for the Monte Carlo too.
+(−2 m_θ(R_b⁺) ρ(R_b, z), m_θ the mean azimuthal step), for the Monte Carlo too.
 """
 from __future__ import annotations
 
