@@ -115,11 +115,11 @@ class Silo:
         """The kernel's tracer arguments (``tracers.no_tracers()`` when there are none)."""
         t = self.tracers
         if not t:
-            return tr.no_tracers()
+            return tr.no_tracers(bin_anchors=True)
         tx, tz = tr.initial_positions(rng, t.count, t.initial, self.x_left, self.x_right,
                                       self.height)
         return tr.tracer_arguments(t, tx, tz, (self.x_left, self.x_right, 0.0, self.height),
-                                   self.grid.shape, n_spots)
+                                   self.grid.shape, n_spots, bin_anchors=True)
 
     @staticmethod
     def counters(sums: RealizationSums) -> dict[str, int]:

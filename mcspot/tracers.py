@@ -231,12 +231,13 @@ def sorted_cells(tx: np.ndarray, tz: np.ndarray, exit_step: np.ndarray, bounds, 
     return cells
 
 
-def no_tracers() -> tuple:
+def no_tracers(bin_anchors: bool = False) -> tuple:
     """The kernels' tracer arguments of a walk without tracers: (tracers, cells, influence,
-    tsums, samples, sample_interval)."""
+    tsums, samples, sample_interval); ``bin_anchors`` as in ``tracer_arguments``."""
     none = np.empty(0)
     index = np.empty(0, dtype=np.int64)
-    return ((none, none, index, (none, none, index)),
+    anchor = fresh_bin_anchor(0) if bin_anchors else (none, none, index)
+    return ((none, none, index, anchor),
             (index, none, none, none, none, np.zeros(2, dtype=np.int64), 0.0, 0.0, 1.0, 1, 1,
              1.0, np.zeros(2, dtype=np.int64), 1.0), (0, 1.0, 0.0, 1.0), np.zeros((1, 1, 2)),
             np.empty((0, 0, 2)), 1)
@@ -247,13 +248,22 @@ def fresh_anchor(tx: np.ndarray, tz: np.ndarray) -> tuple:
     return tx.copy(), tz.copy(), np.full(len(tx), -1, dtype=np.int64)
 
 
-def tracer_arguments(setup: "TracerSetup", tx, tz, bounds, bins_shape, n_spots) -> tuple:
-    """The kernels' tracer arguments for tracers starting at ``tx``, ``tz``."""
+def fresh_bin_anchor(n: int) -> np.ndarray:
+    """The silo kernel's per-tracer anchors (``kernels.move_tracers``: the spot that set
+    each, and its bin), none set yet."""
+    return np.full((n, 2), -1, dtype=np.int64)
+
+
+def tracer_arguments(setup: "TracerSetup", tx, tz, bounds, bins_shape, n_spots,
+                     bin_anchors: bool = False) -> tuple:
+    """The kernels' tracer arguments for tracers starting at ``tx``, ``tz``; with
+    ``bin_anchors`` (the silo) the anchors keep only their bins."""
     n = setup.count
     exit_step = np.full(n, -1, dtype=np.int64)
     cells = sorted_cells(tx, tz, exit_step, bounds, setup.influence.radius)
     samples = np.full((-(-n_spots // setup.sample_interval) + 1, n, 2), np.nan)
-    return ((tx, tz, exit_step, fresh_anchor(tx, tz)), cells,
+    anchor = fresh_bin_anchor(n) if bin_anchors else fresh_anchor(tx, tz)
+    return ((tx, tz, exit_step, anchor), cells,
             setup.influence.kernel_args(), np.zeros((*bins_shape, 2)), samples,
             setup.sample_interval)
 

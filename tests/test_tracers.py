@@ -14,7 +14,7 @@ from mcspot.merge import merge_files
 from mcspot.reference import move_tracers as numpy_move_tracers
 from mcspot.reference import walk_box_tracers as numpy_walk_box_tracers
 from mcspot.run import run
-from mcspot.tracers import Influence, fresh_anchor, initial_positions, sorted_cells
+from mcspot.tracers import Influence, fresh_bin_anchor, initial_positions, sorted_cells
 
 SILO = ["geometry.width=30", "geometry.height=36", "geometry.orifice_width=4", "spot.step=2",
         "grid.spacing=2", "run.workers=1", "run.seed=5"]
@@ -40,7 +40,7 @@ def _move(state, inf, mx, mz, dx, dz, width=40.0, height=40.0, tsums=None):
     kind, radius, w0, inv = inf.kernel_args()
     # a fresh anchor: the tracers' positions before this step (one step of its own spot)
     moved = kernels.move_tracers(mx, mz, dx, dz, kind, radius, w0, inv, tx, tz, exit_step,
-                                 fresh_anchor(tx, tz), 0, cells, -width / 2, width / 2, 0.0,
+                                 fresh_bin_anchor(len(tx)), 0, cells, -width / 2, width / 2, 0.0,
                                  height,
                                  -1.0, 1.0, 1, tsums, 0.0, 0.0, 1.0, 1.0)
     kernels.sync_positions(tx, tz, exit_step, cells)

@@ -138,15 +138,14 @@ def leave_slot(j, x, z, tx, tz, cells):
 
 
 @inline_kernel
-def box_tracer_move(x, z, cx, cz, w, dx, dz, x_left, x_right, z_bottom, z_top, exit_lo,
-                    exit_hi, tsums, bins_x0, bins_z0, inv_hx, inv_hz):
-    """One tracer at (x, z) moved by −w ΔR in the silo: its displacement into ``tsums`` (in
-    the bin of its anchor (cx, cz)); mirrored in the walls, the bottom and the free surface,
-    unless it crosses the bottom within [exit_lo, exit_hi]. Returns (x, z, discharged)."""
-    ix = bin_index(cx, bins_x0, inv_hx, tsums.shape[0])
-    iz = bin_index(cz, bins_z0, inv_hz, tsums.shape[1])
-    tsums[ix, iz, 0] -= w * dx
-    tsums[ix, iz, 1] -= w * dz
+def box_tracer_move(x, z, b, w, dx, dz, x_left, x_right, z_bottom, z_top, exit_lo, exit_hi,
+                    tsums):
+    """One tracer at (x, z) moved by −w ΔR in the silo: its displacement into row ``b`` of
+    ``tsums`` (flat bins: its anchor's bin); mirrored in the walls, the bottom and the free
+    surface, unless it crosses the bottom within [exit_lo, exit_hi]. Returns (x, z,
+    discharged)."""
+    tsums[b, 0] -= w * dx
+    tsums[b, 1] -= w * dz
     x -= w * dx
     z -= w * dz
     if not x_left <= x <= x_right:
@@ -183,12 +182,14 @@ def move_tracers(mx, mz, dx, dz, kind, radius, w0, inv_two_sigma2, tx, tz, exit_
     crosses the bottom within [exit_lo, exit_hi] is discharged: its ``exit_step`` becomes
     ``step_index``, its exit position goes to ``tx``, ``tz``, and it leaves its slot.
     One pushed above ``z_top`` is reflected back. ``tsums[ix, iz]`` accumulates the
-    displacements, in the bin of the tracer's anchor (``anchor_at``: its position before
-    the current spot ``spot`` first moved it; docs/physics.md §7). Returns the number of
-    tracers moved.
+    displacements, in the bin of the tracer's anchor: its position before the current spot
+    ``spot`` first moved it (docs/physics.md §7). The anchor only picks that bin, so
+    ``anchor[i]`` keeps (the spot that set it, its flat bin ix·nz + iz). Returns the number
+    of tracers moved.
     """
     order, sx, sz, bx, bz, loose = cells[0], cells[1], cells[2], cells[3], cells[4], cells[12]
-    ax, az, last = anchor
+    nbx, nbz = tsums.shape[0], tsums.shape[1]
+    flat = tsums.reshape((nbx * nbz, 2))
     skin2 = (cells[11] - radius) ** 2
     radius2 = radius * radius
     found = 0
@@ -203,10 +204,12 @@ def move_tracers(mx, mz, dx, dz, kind, radius, w0, inv_two_sigma2, tx, tz, exit_
             continue
         found += 1
         w = influence(kind, r2, radius2, w0, inv_two_sigma2)
-        cx, cz = anchor_at(i, tx[i], tz[i], spot, anchor)
-        tx[i], tz[i], gone = box_tracer_move(tx[i], tz[i], cx, cz, w, dx, dz, x_left, x_right,
-                                             z_bottom, z_top, exit_lo, exit_hi, tsums,
-                                             bins_x0, bins_z0, inv_hx, inv_hz)
+        if anchor[i, 0] != spot:
+            anchor[i, 0] = spot
+            anchor[i, 1] = (bin_index(tx[i], bins_x0, inv_hx, nbx) * nbz
+                            + bin_index(tz[i], bins_z0, inv_hz, nbz))
+        tx[i], tz[i], gone = box_tracer_move(tx[i], tz[i], anchor[i, 1], w, dx, dz, x_left,
+                                             x_right, z_bottom, z_top, exit_lo, exit_hi, flat)
         if gone:
             exit_step[i] = step_index
     a0, a1 = column_range(mx, cells)
@@ -223,21 +226,13 @@ def move_tracers(mx, mz, dx, dz, kind, radius, w0, inv_two_sigma2, tx, tz, exit_
             i = order[j]
             x = sx[j]
             z = sz[j]
-            # anchor_at, written out: as a call it made the whole update 1.6x slower
-            if last[i] != spot:
-                last[i] = spot
-                ax[i] = x
-                az[i] = z
-                cx = x
-                cz = z
-            else:
-                cx = ax[i]
-                cz = az[i]
-            x, z, gone = box_tracer_move(x, z, cx, cz, w, dx, dz, x_left, x_right,
-                                         z_bottom, z_top, exit_lo, exit_hi, tsums, bins_x0,
-                                         bins_z0, inv_hx, inv_hz)
+            if anchor[i, 0] != spot:
+                anchor[i, 0] = spot
+                anchor[i, 1] = (bin_index(x, bins_x0, inv_hx, nbx) * nbz
+                                + bin_index(z, bins_z0, inv_hz, nbz))
+            x, z, gone = box_tracer_move(x, z, anchor[i, 1], w, dx, dz, x_left, x_right,
+                                         z_bottom, z_top, exit_lo, exit_hi, flat)
             if gone:
-                i = order[j]
                 tx[i] = x
                 tz[i] = z
                 exit_step[i] = step_index
