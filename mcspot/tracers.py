@@ -250,8 +250,8 @@ def fresh_anchor(tx: np.ndarray, tz: np.ndarray) -> tuple:
 
 def fresh_bin_anchor(n: int) -> np.ndarray:
     """The silo kernel's per-tracer anchors (``kernels.move_tracers``: the spot that set
-    each, and its bin), none set yet."""
-    return np.full((n, 2), -1, dtype=np.int64)
+    each, and its bin (ix, iz)), none set yet."""
+    return np.full((n, 3), -1, dtype=np.int64)
 
 
 def tracer_arguments(setup: "TracerSetup", tx, tz, bounds, bins_shape, n_spots,

@@ -138,14 +138,14 @@ def leave_slot(j, x, z, tx, tz, cells):
 
 
 @inline_kernel
-def box_tracer_move(x, z, b, w, dx, dz, x_left, x_right, z_bottom, z_top, exit_lo, exit_hi,
-                    tsums):
-    """One tracer at (x, z) moved by −w ΔR in the silo: its displacement into row ``b`` of
-    ``tsums`` (flat bins: its anchor's bin); mirrored in the walls, the bottom and the free
-    surface, unless it crosses the bottom within [exit_lo, exit_hi]. Returns (x, z,
-    discharged)."""
-    tsums[b, 0] -= w * dx
-    tsums[b, 1] -= w * dz
+def box_tracer_move(x, z, ix, iz, w, dx, dz, x_left, x_right, z_bottom, z_top, exit_lo,
+                    exit_hi, tsums):
+    """One tracer at (x, z) moved by −w ΔR in the silo: its displacement into
+    ``tsums[ix, iz]`` (its anchor's bin; a flat view of tsums made per step, indexed by one
+    flat bin, measured 15 % slower); mirrored in the walls, the bottom and the free surface,
+    unless it crosses the bottom within [exit_lo, exit_hi]. Returns (x, z, discharged)."""
+    tsums[ix, iz, 0] -= w * dx
+    tsums[ix, iz, 1] -= w * dz
     x -= w * dx
     z -= w * dz
     if not x_left <= x <= x_right:
@@ -184,12 +184,11 @@ def move_tracers(mx, mz, dx, dz, kind, radius, w0, inv_two_sigma2, tx, tz, exit_
     One pushed above ``z_top`` is reflected back. ``tsums[ix, iz]`` accumulates the
     displacements, in the bin of the tracer's anchor: its position before the current spot
     ``spot`` first moved it (docs/physics.md §7). The anchor only picks that bin, so
-    ``anchor[i]`` keeps (the spot that set it, its flat bin ix·nz + iz). Returns the number
-    of tracers moved.
+    ``anchor[i]`` keeps (the spot that set it, ix, iz). Returns the number of tracers
+    moved.
     """
     order, sx, sz, bx, bz, loose = cells[0], cells[1], cells[2], cells[3], cells[4], cells[12]
     nbx, nbz = tsums.shape[0], tsums.shape[1]
-    flat = tsums.reshape((nbx * nbz, 2))
     skin2 = (cells[11] - radius) ** 2
     radius2 = radius * radius
     found = 0
@@ -206,10 +205,11 @@ def move_tracers(mx, mz, dx, dz, kind, radius, w0, inv_two_sigma2, tx, tz, exit_
         w = influence(kind, r2, radius2, w0, inv_two_sigma2)
         if anchor[i, 0] != spot:
             anchor[i, 0] = spot
-            anchor[i, 1] = (bin_index(tx[i], bins_x0, inv_hx, nbx) * nbz
-                            + bin_index(tz[i], bins_z0, inv_hz, nbz))
-        tx[i], tz[i], gone = box_tracer_move(tx[i], tz[i], anchor[i, 1], w, dx, dz, x_left,
-                                             x_right, z_bottom, z_top, exit_lo, exit_hi, flat)
+            anchor[i, 1] = bin_index(tx[i], bins_x0, inv_hx, nbx)
+            anchor[i, 2] = bin_index(tz[i], bins_z0, inv_hz, nbz)
+        tx[i], tz[i], gone = box_tracer_move(tx[i], tz[i], anchor[i, 1], anchor[i, 2], w, dx,
+                                             dz, x_left, x_right, z_bottom, z_top, exit_lo,
+                                             exit_hi, tsums)
         if gone:
             exit_step[i] = step_index
     a0, a1 = column_range(mx, cells)
@@ -228,10 +228,10 @@ def move_tracers(mx, mz, dx, dz, kind, radius, w0, inv_two_sigma2, tx, tz, exit_
             z = sz[j]
             if anchor[i, 0] != spot:
                 anchor[i, 0] = spot
-                anchor[i, 1] = (bin_index(x, bins_x0, inv_hx, nbx) * nbz
-                                + bin_index(z, bins_z0, inv_hz, nbz))
-            x, z, gone = box_tracer_move(x, z, anchor[i, 1], w, dx, dz, x_left, x_right,
-                                         z_bottom, z_top, exit_lo, exit_hi, flat)
+                anchor[i, 1] = bin_index(x, bins_x0, inv_hx, nbx)
+                anchor[i, 2] = bin_index(z, bins_z0, inv_hz, nbz)
+            x, z, gone = box_tracer_move(x, z, anchor[i, 1], anchor[i, 2], w, dx, dz, x_left,
+                                         x_right, z_bottom, z_top, exit_lo, exit_hi, tsums)
             if gone:
                 tx[i] = x
                 tz[i] = z

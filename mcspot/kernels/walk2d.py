@@ -65,7 +65,7 @@ def walk_box_seed_rule(rng, n_spots, step,
     exited, stuck, steps, _ = walk_box(
         rng, n_spots, step, x_left, x_right, z_bottom, z_top, inject_lo, inject_hi,
         field, field_x0, field_z0, field_hx, field_hz, bins_x0, bins_z0, bins_hx, bins_hz,
-        sums, max_steps, (none, none, index, np.empty((0, 2), dtype=np.int64)),
+        sums, max_steps, (none, none, index, np.empty((0, 3), dtype=np.int64)),
         (index, none, none, none, none, np.zeros(2, dtype=np.int64), 0.0, 0.0, 1.0, 1, 1, 1.0,
          np.zeros(2, dtype=np.int64), 1.0),
         (0, 1.0, 0.0, 1.0), np.zeros((1, 1, 2)), np.empty((0, 0, 2)), 1)
