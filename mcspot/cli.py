@@ -346,6 +346,10 @@ def cmd_plot(args) -> int:
             raise ResultFileError(f"{args.result}: the summary figure needs a sweep of "
                                   f"split_bottom runs")
         analyses = [make_geometry(r.config).analysis(r.fields, r.continuum) for r in results]
+        unfitted = [r.path for r, a in zip(results, analyses) if "surface_center" not in a]
+        if unfitted:
+            raise ResultFileError(f"{unfitted[0]}: no height with enough measured bins for an "
+                                  f"erf fit; run it longer (--resume) or leave it out")
         out = args.output or os.path.join(args.result, "split_bottom_summary.png")
         plot_split_bottom_summary(analyses, out, results[0].config.geometry.outer_radius)
         print(f"wrote {out}")

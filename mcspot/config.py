@@ -628,13 +628,25 @@ def _check_split_bottom(c: Config) -> None:
                           f"{mean:.0f} steps on average to rise through height = "
                           f"{_fmt(g.height)} d, more than [walk] max_steps = "
                           f"{c.walk.max_steps}; raise vertical_drift or max_steps")
+    cmp = c.compare
+    if (cmp.exclude_bottom + cmp.exclude_top) * L >= g.height:
+        raise ConfigError(f"[compare] exclude_bottom = {_fmt(cmp.exclude_bottom)}, exclude_top "
+                          f"= {_fmt(cmp.exclude_top)}: together {cmp.exclude_bottom + cmp.exclude_top:g} "
+                          f"L = {(cmp.exclude_bottom + cmp.exclude_top) * L:g} d leave nothing of "
+                          f"height = {_fmt(g.height)} d to compare")
     if g.ring_boundary == "torque":
-        from .torque_minimization import max_open_height
+        from .torque_minimization import band, max_open_height
         h_max = max_open_height(g.split_radius)
         if g.height >= h_max:
             raise ConfigError(f"[geometry] ring_boundary = 'torque': height = {_fmt(g.height)} "
                               f"d has no open torque-minimisation band (it exists up to "
                               f"{h_max:.4g} d = {h_max / g.split_radius:.4f} split_radius)")
+        lowest = float(band(g.split_radius, g.height).r.min())
+        if lowest <= g.inner_radius + L:
+            raise ConfigError(f"[geometry] ring_boundary = 'torque': the torque band (computed "
+                              f"without an inner cylinder) reaches r = {lowest:.4g} d, within a "
+                              f"step of inner_radius = {_fmt(g.inner_radius)}; use 'band' or "
+                              f"'split', or a smaller inner_radius")
 
 
 _CONSISTENCY = {"silo": _check_silo, "couette": _check_couette,

@@ -124,12 +124,19 @@ class SplitBottom:
                 f"{self.rule} rule{parts}")
 
     def warnings(self) -> list[str]:
+        out = []
         mean, spread = crossing_steps(self.height, self.step, self.vertical_drift)
         if self.max_steps < mean + 5 * spread:
-            return [f"[walk] max_steps = {self.max_steps}: spots need {mean:.0f} ± {spread:.0f} "
-                    f"steps to rise through H = {self.height:g} d at d_perp = "
-                    f"{self.vertical_drift:g}; some will be stopped (counted as stuck)"]
-        return []
+            out.append(f"[walk] max_steps = {self.max_steps}: spots need {mean:.0f} ± "
+                       f"{spread:.0f} steps to rise through H = {self.height:g} d at d_perp = "
+                       f"{self.vertical_drift:g}; some will be stopped (counted as stuck)")
+        if self.ring_boundary == "band":
+            _, iterations, change = self._band_centre
+            if change >= BAND_TOLERANCE:
+                out.append(f"[geometry] ring_boundary = 'band': R_b(z) still moved by "
+                           f"{change:.3g} d in the last of {iterations} iterations (tolerance "
+                           f"{BAND_TOLERANCE:g} d); the run uses that last R_b(z)")
+        return out
 
     # --- the drift field -------------------------------------------------------------------
 
@@ -138,7 +145,7 @@ class SplitBottom:
         """The rule's step parameters in the outer ring at r/R_b = 1 + k du
         (``kernels.annulus_step_table``), and du: the Couette closed form for a rough wall
         of radius 1 turning forward, bias from ``stress.bias_direction``."""
-        reach = max(1.0, 1.2 * self.outer_radius / self.min_boundary - 1.0)
+        reach = max(1.0, self.outer_radius / self.min_boundary - 1.0)
         u = 1.0 + np.linspace(0.0, reach, RING_TABLE_NODES)
         du = float(u[1] - u[0])
         nodes = Grid(u[0] - du / 2, u[-1] + du / 2, 0.0, 2 * math.pi, len(u), 1, ("r", "theta"))
@@ -151,9 +158,11 @@ class SplitBottom:
 
     @property
     def min_boundary(self) -> float:
+        """The smallest R_b the ring table must serve: the torque band's lowest radius, or
+        half the split radius (the band centre moves by hundredths of a d; a test checks)."""
         if self.ring_boundary == "torque":
             return float(self._torque_band.r.min())
-        return self.split_radius
+        return 0.5 * self.split_radius
 
     @cached_property
     def _torque_band(self):
@@ -192,12 +201,9 @@ class SplitBottom:
 
     @property
     def refinement(self) -> int:
-        """Solver cells no wider than L/8 (the density has a cusp at R_b), within 400k."""
+        """Solver cells no wider than L/8 (the density has a cusp at R_b)."""
         g = self.grid
-        factor = max(1, math.ceil(max(g.hx, g.hz) / (self.step / 8.0) - 1e-9))
-        while factor > 1 and g.nx * g.nz * factor * factor > 400_000:
-            factor -= 1
-        return factor
+        return max(1, math.ceil(max(g.hx, g.hz) / (self.step / 8.0) - 1e-9))
 
     def solver_inputs(self, boundary: np.ndarray):
         """The arguments of ``continuum.solve_axisymmetric_fokker_planck`` but the source,

@@ -42,6 +42,8 @@ def expand(raw: dict, sweeps: list[str] = ()) -> list[tuple[dict, Config]]:
         try:
             points.append((values, from_dict(point)))
         except ConfigError as exc:
+            if not values:          # no sweep: the one run's own message
+                raise
             raise ConfigError(f"sweep point {_label(values)}: {exc}") from None
     return points
 

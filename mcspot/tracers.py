@@ -129,7 +129,7 @@ class TracerSetup:
 class TracerRun:
     """What one realization's tracers did: positions sampled every ``sample_interval``
     spots (NaN once discharged), the exit step of each (−1: still inside), and the
-    displacement sums per bin (of the position before each move)."""
+    displacement sums per bin (of each tracer's anchor, docs/physics.md §7)."""
     samples: np.ndarray
     exit_step: np.ndarray
     flux: np.ndarray

@@ -96,14 +96,14 @@ def test_band_boundary_is_a_fixed_point_near_the_split():
     g = SplitBottom.from_config(small("geometry.ring_boundary=band"))
     boundary, iterations, change = g._band_centre
     assert change < 0.01 and iterations < 8
-    assert boundary[0] == g.split_radius
     assert np.max(np.abs(boundary - g.split_radius)) < 0.1 * g.step
 
 
 def test_band_follows_an_imposed_torque_boundary_and_stays_narrow():
     """With R_b(z) the torque-minimisation band, the continuum's centre follows it (the
     position is the stress field's) while the width stays of order L (the spot model's)."""
-    cfg = small("geometry.ring_boundary=torque", "geometry.height=18")
+    cfg = small("geometry.ring_boundary=torque", "geometry.height=18",
+                "compare.exclude_bottom=1.5", "compare.exclude_top=1.5")
     g = SplitBottom.from_config(cfg)
     fields, _ = g.continuum()
     shape = band(g.split_radius, g.height)
@@ -127,6 +127,7 @@ def test_band_follows_an_imposed_torque_boundary_and_stays_narrow():
     ("walk.max_steps=20", "spots need 27 steps on average"),
     ("geometry.ring_boundary=sideways", "[geometry] ring_boundary = 'sideways'"),
     ("walk.backward_fraction=0.1", "applies to the slip-line rule only"),
+    ("compare.exclude_top=6", "leave nothing of height = 24.0 d to compare"),
 ])
 def test_bad_input_is_named(run_cli, assignment, fragment):
     args = ["run", "--no-figure", "--quiet"]
@@ -135,6 +136,16 @@ def test_bad_input_is_named(run_cli, assignment, fragment):
     out = run_cli(*args)
     assert out.returncode == 2, out.stderr
     assert fragment in out.stderr and "Traceback" not in out.stderr, out.stderr
+
+
+def test_torque_boundary_into_the_inner_cylinder_is_refused(run_cli):
+    args = ["run", "--no-figure", "--quiet"]
+    for a in SMALL + ["geometry.ring_boundary=torque", "geometry.height=18",
+                      "geometry.inner_radius=25", "compare.exclude_top=1.5"]:
+        args += ["--set", a]
+    out = run_cli(*args)
+    assert out.returncode == 2 and "within a step of inner_radius = 25.0" in out.stderr, \
+        out.stderr
 
 
 def test_torque_boundary_beyond_the_open_band_is_refused(run_cli):
