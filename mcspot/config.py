@@ -622,7 +622,8 @@ def _check_split_bottom(c: Config) -> None:
     if c.walk.backward_fraction and c.walk.rule != "slipline":
         raise ConfigError(f"[walk] backward_fraction = {_fmt(c.walk.backward_fraction)}: "
                           f"applies to the slip-line rule only; with rule 'seed' it must be 0")
-    mean = g.height / (L * g.vertical_drift)
+    from .split_bottom import crossing_steps
+    mean, _ = crossing_steps(g.height, L, g.vertical_drift)
     if c.walk.max_steps < mean:
         raise ConfigError(f"[geometry] vertical_drift = {_fmt(g.vertical_drift)}: spots need "
                           f"{mean:.0f} steps on average to rise through height = "

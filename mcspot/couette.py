@@ -194,13 +194,9 @@ class Couette:
                "velocity_r": velocity * sums.flux[..., 0],
                "velocity_theta": velocity * sums.flux[..., 1]}
         if sums.tracers is not None:
-            # as in the silo: Σ Δp over a bin's mean number of tracers, times φ_p / V_s,
-            # is ŵ * velocity in velocity's units (0 in a bin no tracer visited)
-            inf = self.tracers.influence
-            count = self.tracer_counts(sums.tracers.samples)
-            factor = np.divide(self.area * inf.packing_fraction
-                               / (sums.steps * inf.free_volume * self.wall_speed), count,
-                               out=np.zeros_like(count), where=count > 0)
+            factor = self.tracers.influence.velocity_factor(
+                self.area / (sums.steps * self.wall_speed),
+                self.tracer_counts(sums.tracers.samples))
             out["tracer_velocity_r"] = factor * sums.tracers.flux[..., 0]
             out["tracer_velocity_theta"] = factor * sums.tracers.flux[..., 1]
         return out

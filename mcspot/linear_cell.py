@@ -223,13 +223,8 @@ class LinearSplitBottom:
                "velocity_y": -scale * sums.flux[..., 1],
                "velocity_z": -scale * sums.flux[..., 2]}
         if sums.tracers is not None:
-            # Σ Δp in a bin over its mean number of tracers, times φ_p / V_s and the
-            # velocities' scale: ŵ * velocity in velocity's units (0 where no tracer was)
-            inf = self.tracers.influence
-            count = self.tracer_counts(sums.tracers.samples)
-            factor = np.divide(self.tracer_volume * inf.packing_fraction
-                               / (sums.steps * inf.free_volume), count,
-                               out=np.zeros_like(count), where=count > 0)
+            factor = self.tracers.influence.velocity_factor(
+                self.tracer_volume / sums.steps, self.tracer_counts(sums.tracers.samples))
             for k, c in enumerate("xyz"):
                 out[f"tracer_velocity_{c}"] = factor * sums.tracers.flux[..., k]
         return out

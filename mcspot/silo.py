@@ -139,14 +139,8 @@ class Silo:
                "velocity_x": -scale * sums.flux_x,
                "velocity_z": -scale * sums.flux_z}
         if sums.tracers is not None:
-            # Σ Δp over the tracers in a bin, over their mean number there, is the mean
-            # smoothed displacement −(w * ΣΔR); φ_p / V_s turns w into the unit-integral ŵ,
-            # so this is ŵ * velocity in velocity's units (0 in a bin no tracer visited)
-            inf = self.tracers.influence
-            count = self.tracer_counts(sums.tracers.samples)
-            factor = np.divide(self.discharge * inf.packing_fraction
-                               / (sums.injected * inf.free_volume), count,
-                               out=np.zeros_like(count), where=count > 0)
+            factor = self.tracers.influence.velocity_factor(
+                self.discharge / sums.injected, self.tracer_counts(sums.tracers.samples))
             out["tracer_velocity_x"] = factor * sums.tracers.flux[..., 0]
             out["tracer_velocity_z"] = factor * sums.tracers.flux[..., 1]
         return out

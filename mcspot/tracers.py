@@ -44,6 +44,15 @@ class Influence:
     def sigma(self) -> float:
         return GAUSSIAN_SIGMA * self.radius
 
+    def velocity_factor(self, scale: float, count: np.ndarray) -> np.ndarray:
+        """Per bin, what turns the tracers' summed displacements into a tracer velocity in
+        the units of the bare velocity, whose per-displacement scale is ``scale``: Σ Δp over
+        the bin's mean number of tracers ``count`` is the mean smoothed displacement
+        −(w ∗ ΣΔR), and φ_p / V_s turns w into the unit-integral ŵ, so the result is
+        ŵ ∗ velocity (0 in a bin no tracer visited)."""
+        return np.divide(scale * self.packing_fraction / self.free_volume, count,
+                         out=np.zeros_like(count), where=count > 0)
+
     @property
     def peak(self) -> float:
         """w₀: w at r = 0."""
