@@ -25,11 +25,11 @@ from . import kernels
 
 GAUSSIAN_SIGMA = 0.5        # σ / R_s of the truncated Gaussian
 FIT_FALL = 0.2             # b_p is fitted over falls up to this fraction of the silo height
-SKIN = 0.2                 # a tracer leaves its sorted slot when it has moved SKIN · R_s
+SKIN = 0.3                 # a tracer leaves its sorted slot when it has moved SKIN · R_s
 COLUMNS_PER_REACH = 1      # cells (1 + SKIN) R_s wide (half that measured 3 % slower) ...
 ROWS_PER_REACH = 8         # ... and (1 + SKIN) R_s / 8 tall: a column's run of slots is one
                            # read, so short cells only trim its ends
-LOOSE = 32                 # tracers out of their slots before all are sorted again
+LOOSE = 64                 # tracers out of their slots before all are sorted again
 
 
 @dataclass(frozen=True)
@@ -226,16 +226,19 @@ def cell_list(x_lo: float, x_hi: float, z_lo: float, z_hi: float, hx: float, hz:
 
 def sorted_cells(tx: np.ndarray, tz: np.ndarray, exit_step: np.ndarray, bounds, radius: float,
                  skin: float = SKIN, columns: int = COLUMNS_PER_REACH,
-                 rows: int = ROWS_PER_REACH, loose: int = LOOSE) -> tuple:
+                 rows: int = ROWS_PER_REACH, loose: int = LOOSE) -> "kernels.SortedCells":
     """The kernels' sorted cells (``kernels.tracers``) over ``bounds`` = (x_lo, x_hi, z_lo,
     z_hi), sorted from the tracers' positions: a search reach of (1 + skin) R_s, cells of
     at least reach / columns × reach / rows, room for ``loose`` tracers out of their slots."""
     reach = (1.0 + skin) * radius
     x0, z0, hx, hz, ncx, ncz = cell_list(*bounds, reach / columns, reach / rows)
     n = len(tx)
-    cells = (np.empty(n, dtype=np.int64), *(np.empty(n) for _ in range(4)),
-             np.zeros(ncx * ncz + 1, dtype=np.int64), float(x0), float(z0), float(hx), ncx, ncz,
-             float(reach), np.zeros(loose + 1, dtype=np.int64), float(hz))
+    cells = kernels.SortedCells(
+        order=np.empty(n, dtype=np.int64), sx=np.empty(n), sz=np.empty(n), bx=np.empty(n),
+        bz=np.empty(n), start=np.zeros(ncx * ncz + 1, dtype=np.int64), x0=float(x0),
+        z0=float(z0), hx=float(hx), hz=float(hz), ncx=ncx, ncz=ncz, reach=float(reach),
+        loose=np.zeros(loose + 1, dtype=np.int64), loose_box=np.empty(4),
+        hits=np.empty(n, dtype=np.int64))
     kernels.build_cells(tx, tz, exit_step, cells)
     return cells
 
@@ -244,12 +247,11 @@ def no_tracers(bin_anchors: bool = False) -> tuple:
     """The kernels' tracer arguments of a walk without tracers: (tracers, cells, influence,
     tsums, samples, sample_interval); ``bin_anchors`` as in ``tracer_arguments``."""
     none = np.empty(0)
-    index = np.empty(0, dtype=np.int64)
-    anchor = fresh_bin_anchor(0) if bin_anchors else (none, none, index)
-    return ((none, none, index, anchor),
-            (index, none, none, none, none, np.zeros(2, dtype=np.int64), 0.0, 0.0, 1.0, 1, 1,
-             1.0, np.zeros(2, dtype=np.int64), 1.0), (0, 1.0, 0.0, 1.0), np.zeros((1, 1, 2)),
-            np.empty((0, 0, 2)), 1)
+    exit_step = np.empty(0, dtype=np.int64)
+    anchor = fresh_bin_anchor(0) if bin_anchors else fresh_anchor(none, none)
+    return ((none, none, exit_step, anchor),
+            sorted_cells(none, none, exit_step, (0.0, 1.0, 0.0, 1.0), 1.0),
+            (0, 1.0, 0.0, 1.0), np.zeros((1, 1, 2)), np.empty((0, 0, 2)), 1)
 
 
 def fresh_anchor(tx: np.ndarray, tz: np.ndarray) -> tuple:

@@ -125,10 +125,10 @@ def test_annulus_step_moves_exactly_the_tracers_within_the_radius():
         dx, dy = rng.normal(0, 40, 2)          # large steps, so that some cross the wall
         before_x, before_y = tx.copy(), ty.copy()
         tsums = np.zeros((30, 1, 2))
-        moved = kernels.move_tracers_annulus(mx, my, dx, dy, kind, radius, w0, inv, tx, ty,
-                                             exit_step, fresh_anchor(tx, ty), 0, cells, r_in,
-                                             r_out, tsums, r_in, 1.0,
-                                             2 * np.pi)
+        moved = kernels.move_tracers_annulus(np.array([[mx, my, dx, dy]]), np.array([[0, 0]]), 1,
+                                             inf.kernel_args(),
+                                             (tx, ty, exit_step, fresh_anchor(tx, ty)), cells,
+                                             (r_in, r_out), tsums, (r_in, 1.0, 2 * np.pi))
         kernels.sync_positions(tx, ty, exit_step, cells)
         hit = (before_x - mx) ** 2 + (before_y - my) ** 2 < radius ** 2
         assert moved == hit.sum()

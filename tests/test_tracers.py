@@ -37,12 +37,11 @@ def _move(state, inf, mx, mz, dx, dz, width=40.0, height=40.0, tsums=None):
     tx, tz, exit_step, cells = state
     if tsums is None:
         tsums = np.zeros((1, 1, 2))
-    kind, radius, w0, inv = inf.kernel_args()
     # a fresh anchor: the tracers' positions before this step (one step of its own spot)
-    moved = kernels.move_tracers(mx, mz, dx, dz, kind, radius, w0, inv, tx, tz, exit_step,
-                                 fresh_bin_anchor(len(tx)), 0, cells, -width / 2, width / 2, 0.0,
-                                 height,
-                                 -1.0, 1.0, 1, tsums, 0.0, 0.0, 1.0, 1.0)
+    moved = kernels.move_tracers(np.array([[mx, mz, dx, dz]]), np.array([[1, 0]]), 1,
+                                 inf.kernel_args(), (tx, tz, exit_step, fresh_bin_anchor(len(tx))),
+                                 cells, (-width / 2, width / 2, 0.0, height, -1.0, 1.0), tsums,
+                                 (0.0, 0.0, 1.0, 1.0))
     kernels.sync_positions(tx, tz, exit_step, cells)
     return moved
 
@@ -76,6 +75,44 @@ def test_step_moves_exactly_the_tracers_within_the_radius(kind):
     # between numba and NumPy by an ulp or so of w (~1e-2), times |ΔR| (~10), per step
     tol = 0.0 if kind == "uniform" else 300 * 10 * 1e-2 * 4e-16
     assert np.max(np.abs(tx - ref_x)) <= tol and np.max(np.abs(tz - ref_z)) <= tol
+
+
+
+def test_tracers_out_of_their_slots_still_move_exactly():
+    """Kicks far beyond a tiny skin: tracers leave their slots, the loose list fills and
+    everything is sorted again many times, steps away from the loose tracers skip them,
+    and tracers are discharged through [−2, 2] at the bottom. At every step the kernel
+    moves and discharges exactly the tracers the brute-force reference does, to the same
+    positions."""
+    inf = Influence("uniform", 2.5, 0.15, 0.8)
+    rng = np.random.default_rng(3)
+    tx, tz = rng.uniform(-10, 10, 800), rng.uniform(0, 20, 800)
+    exit_step = np.full(800, -1, dtype=np.int64)
+    cells = sorted_cells(tx, tz, exit_step, (-10.0, 10.0, 0.0, 20.0), 2.5, skin=0.02, loose=40)
+    ref_x, ref_z, alive = tx.copy(), tz.copy(), np.ones(800, dtype=bool)
+    anchor, tsums = fresh_bin_anchor(800), np.zeros((1, 1, 2))
+    sorts = skipped = 0
+    for k in range(400):
+        # w0 |ΔR| ≈ 0.1 d per kick, twice the skin; every other step pushes the tracers
+        # above the orifice down through it
+        mx, mz, dx, dz = rng.uniform(-10, 10), rng.uniform(0, 20), *rng.normal(0, 8, 2)
+        if k % 2:
+            mx, mz, dz = rng.uniform(-3, 3), rng.uniform(0, 3), abs(dz) + 20
+        box, start = cells.loose_box.copy(), cells.start.copy()
+        skipped += cells.loose[0] > 0 and not (box[0] - 2.5 <= mx <= box[1] + 2.5
+                                               and box[2] - 2.5 <= mz <= box[3] + 2.5)
+        moved = kernels.move_tracers(np.array([[mx, mz, dx, dz]]), np.array([[k, k]]), 1,
+                                     inf.kernel_args(), (tx, tz, exit_step, anchor), cells,
+                                     (-10.0, 10.0, 0.0, 20.0, -2.0, 2.0), tsums,
+                                     (0.0, 0.0, 1.0, 1.0))
+        sorts += not np.array_equal(cells.start, start)
+        assert moved == numpy_move_tracers(ref_x, ref_z, mx, mz, dx, dz, inf, -10.0, 10.0,
+                                           20.0, 0.0, -2.0, 2.0, alive)
+        assert np.array_equal(exit_step < 0, alive)
+        kernels.sync_positions(tx, tz, exit_step, cells)
+        assert np.array_equal(tx[alive], ref_x[alive]) and np.array_equal(tz[alive], ref_z[alive])
+    # the paths this test is for were taken, often
+    assert sorts > 20 and skipped > 20 and (~alive).sum() > 20, (sorts, skipped, (~alive).sum())
 
 
 @pytest.mark.parametrize("kind", ["uniform", "gaussian"])

@@ -8,8 +8,8 @@ from .steps import (drift_direction, linear_cell_drift, mcp_drift_direction,
                     seed_rule_moment_field, seed_rule_moments, seed_rule_step, slipline_choice,
                     slipline_moments_from_choice, slipline_rule_moments, slipline_rule_step,
                     slipline_step_from_choice, slipline_substep)
-from .tracers import (GAUSSIAN, UNIFORM, build_cells, influence, influence_field, move_tracers,
-                      move_tracers_annulus, sync_positions)
+from .tracers import (GAUSSIAN, UNIFORM, SortedCells, build_cells, influence, influence_field,
+                      move_tracers, move_tracers_annulus, sync_positions)
 from .tracers3d import build_cells_3d, move_tracers_box3d
 from .walk2d import box_step, credit_step, walk_box, walk_box_seed_rule
 from .walk_box3d import linear_cell_table, walk_closed_box
@@ -22,7 +22,7 @@ __all__ = ["drift_direction", "mcp_drift_direction", "seed_rule_moment_field",
            "slipline_moments_from_choice", "slipline_rule_moments", "slipline_rule_step",
            "slipline_step_from_choice", "slipline_substep",
            "bin_index", "reflect_into", "walk_box_seed_rule", "walk_box", "box_step", "credit_step",
-           "GAUSSIAN", "UNIFORM", "build_cells", "influence", "influence_field", "move_tracers",
+           "GAUSSIAN", "UNIFORM", "SortedCells", "build_cells", "influence", "influence_field", "move_tracers",
            "move_tracers_annulus", "sync_positions", "build_cells_3d", "move_tracers_box3d",
            "SEED_RULE", "SLIPLINE_RULE", "annulus_moment_field", "annulus_step_table",
            "reflect_radially", "table_row", "walk_annulus",

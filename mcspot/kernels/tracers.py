@@ -2,28 +2,36 @@
 
 A spot step ΔR credited at point m (the folded midpoint, see ``walk2d.box_step``) moves each
 tracer p with |p − m| < R by Δp = −w(|p − m|) ΔR, all tracers from their positions before
-the step.
+the step. The walks buffer their credited steps (``buffer_credit``) and move the tracers
+for a buffer of them in one call (``move_tracers``, ``move_tracers_annulus``): the tracers
+do not act back on the spots, and a call per step, even inlined at numba's IR level,
+measured 1.5x slower (numba counts references to the array arguments at each call).
 
 Neighbour search: the tracers still inside are sorted by cell (a counting sort), with their
 positions copied in that order, so that the tracers of a column of cells lie in one
-contiguous run of slots. A tracer keeps its slot when it moves, so one pass over the slots
-tests every tracer once, at its position before the step. While every tracer lies within
-the skin s of where it was sorted, every tracer within R of m was within R + s of m at the
-sort, so the search scans the cells that meet the disk of radius R + s around m. A tracer
-that moves further than s leaves its slot for a short "loose" list, scanned in full at every
-step; when that list is full, everything is sorted again. (Re-sorting at once measured
-slower: the tracers above the orifice are moved by nearly every spot.)
+contiguous run of slots. A tracer keeps its slot when it moves. While every tracer lies
+within the skin s of where it was sorted, every tracer within R of m was within R + s of m
+at the sort, so a step first gathers, branch-free, the slots within R of m among the cells
+of the rectangle around the disk of radius R + s (``gather_slots``), then moves them; a
+slot is gathered once, so each tracer moves once, from its position before the step. A
+tracer that moves further than s leaves its slot for a short "loose" list, scanned in full
+at the steps that come near the box bounding it; when that list is full, everything is
+sorted again, from the slots (``rebuild_cells``). (Sorting again at once measured slower:
+the tracers above the orifice are moved by nearly every spot.)
 
 Tracer state, as arrays: positions ``tx``, ``tz`` (in tracer order; up to date for loose
 and discharged tracers, and for the others after ``sync_positions``), ``exit_step`` (−1
-while inside, else the global spot step at which the tracer left through the orifice). The
-sorted cells, ``cells`` = (order, sx, sz, bx, bz, start, x0, z0, hx, ncx, ncz, reach, loose,
-hz): slot j holds tracer order[j] at (sx[j], sz[j]), sorted there from (bx[j], bz[j]) (a
-slot left by its tracer holds +inf); cells of hx × hz from (x0, z0), cell (a, b) = a·ncz + b,
-so a column a is one run of slots; the slots of cell c are start[c] .. start[c+1] − 1
-(start[ncx·ncz]: how many there are); reach = R + s; loose[0] is the number of loose
-tracers, loose[1 ..] their indices.
+while inside, else the global spot step at which the tracer left through the orifice), and
+the sorted cells, a ``SortedCells``: slot j holds tracer order[j] at (sx[j], sz[j]), sorted
+there from (bx[j], bz[j]) (a slot left by its tracer holds +inf); ncx × ncz cells of
+hx × hz from (x0, z0), cell (a, b) = a·ncz + b, so a column a is one run of slots; the
+slots of cell c are start[c] .. start[c+1] − 1 (start[ncx·ncz]: how many there are);
+reach = R + s; loose[0] is the number of loose tracers, loose[1 ..] their indices, and
+loose_box (x_lo, x_hi, z_lo, z_hi) bounds the positions they have had since the last sort;
+hits (one place per tracer) is the gathered slots' scratch.
 """
+from collections import namedtuple
+
 import numpy as np
 
 from .jit import inline_kernel, kernel
@@ -31,6 +39,11 @@ from .fold import bin_index, reflect_into
 
 UNIFORM = 0
 GAUSSIAN = 1
+CREDIT_BUFFER = 1024       # credited steps a walk keeps before moving the tracers for them
+
+SortedCells = namedtuple("SortedCells", ["order", "sx", "sz", "bx", "bz", "start", "x0", "z0",
+                                         "hx", "hz", "ncx", "ncz", "reach", "loose",
+                                         "loose_box", "hits"])
 
 
 @inline_kernel
@@ -39,6 +52,14 @@ def influence(kind, r2, radius2, w0, inv_two_sigma2):
     ``w0 exp(−r2 / 2σ²)`` (Gaussian truncated at the radius); 0 outside."""
     if r2 >= radius2:
         return 0.0
+    if kind == UNIFORM:
+        return w0
+    return w0 * np.exp(-r2 * inv_two_sigma2)
+
+
+@inline_kernel
+def influence_inside(kind, r2, w0, inv_two_sigma2):
+    """``influence`` at a squared distance ``r2`` known to be inside the radius."""
     if kind == UNIFORM:
         return w0
     return w0 * np.exp(-r2 * inv_two_sigma2)
@@ -54,86 +75,158 @@ def influence_field(kind, r2, radius2, w0, inv_two_sigma2):
     return out
 
 
+@inline_kernel
+def cell_key(x, z, cells):
+    """The cell holding (x, z)."""
+    return (bin_index(x, cells.x0, 1.0 / cells.hx, cells.ncx) * cells.ncz
+            + bin_index(z, cells.z0, 1.0 / cells.hz, cells.ncz))
+
+
+@inline_kernel
+def forget_loose(cells):
+    """Empty the loose list and its box."""
+    cells.loose[0] = 0
+    box = cells.loose_box
+    box[0] = box[2] = np.inf
+    box[1] = box[3] = -np.inf
+
+
+@inline_kernel
+def grow_loose_box(x, z, cells):
+    box = cells.loose_box
+    box[0] = min(box[0], x)
+    box[1] = max(box[1], x)
+    box[2] = min(box[2], z)
+    box[3] = max(box[3], z)
+
+
+@inline_kernel
+def near_loose(mx, mz, radius, cells):
+    """Whether a loose tracer may lie within ``radius`` of (mx, mz)."""
+    box = cells.loose_box
+    return (box[0] - radius <= mx <= box[1] + radius
+            and box[2] - radius <= mz <= box[3] + radius)
+
+
 @kernel
 def build_cells(tx, tz, exit_step, cells):
     """Sort the tracers still inside by cell (counting sort), from ``tx``, ``tz``; the
     loose list is emptied."""
-    order, sx, sz, bx, bz, start, x0, z0, hx, ncx, ncz, reach, loose, hz = cells
-    inv_hx = 1.0 / hx
-    inv_hz = 1.0 / hz
+    order, sx, sz, bx, bz, start = cells.order, cells.sx, cells.sz, cells.bx, cells.bz, cells.start
     start[:] = 0
-    loose[0] = 0
-    n = tx.shape[0]
-    key = np.empty(n, dtype=np.int64)
-    for i in range(n):
+    key = np.empty(tx.shape[0], dtype=np.int64)
+    for i in range(tx.shape[0]):
         if exit_step[i] < 0:
-            key[i] = (bin_index(tx[i], x0, inv_hx, ncx) * ncz
-                      + bin_index(tz[i], z0, inv_hz, ncz))
+            key[i] = cell_key(tx[i], tz[i], cells)
             start[key[i] + 1] += 1
-    for c in range(ncx * ncz):
+    for c in range(start.shape[0] - 1):
         start[c + 1] += start[c]
     fill = start[:-1].copy()
-    for i in range(n):
+    for i in range(tx.shape[0]):
         if exit_step[i] < 0:
             j = fill[key[i]]
             fill[key[i]] += 1
             order[j] = i
-            sx[j] = tx[i]
-            sz[j] = tz[i]
-            bx[j] = tx[i]
-            bz[j] = tz[i]
+            sx[j] = bx[j] = tx[i]
+            sz[j] = bz[j] = tz[i]
+    forget_loose(cells)
 
 
 @kernel
 def sync_positions(tx, tz, exit_step, cells):
     """Positions of the tracers still in their slots into ``tx``, ``tz``."""
-    order, sx, sz = cells[0], cells[1], cells[2]
-    for j in range(cells[5][-1]):
+    order, sx, sz = cells.order, cells.sx, cells.sz
+    for j in range(cells.start[-1]):
         if sx[j] < np.inf:
             tx[order[j]] = sx[j]
             tz[order[j]] = sz[j]
 
 
-@inline_kernel
-def column_range(mx, cells):
-    """The columns (x cells) that meet the reach disk around x = mx: (first, last)."""
-    inv_h = 1.0 / cells[8]
-    return (bin_index(mx - cells[11], cells[6], inv_h, cells[9]),
-            bin_index(mx + cells[11], cells[6], inv_h, cells[9]))
+@kernel
+def rebuild_cells(tx, tz, exit_step, cells):
+    """``sync_positions`` then ``build_cells``, up to the order within a cell: the tracers
+    still inside, in slots and loose, sorted again by the cell of their current position,
+    read from the slots in their order; the loose list is emptied."""
+    order, sx, sz, bx, bz, start, loose = (cells.order, cells.sx, cells.sz, cells.bx, cells.bz,
+                                           cells.start, cells.loose)
+    slots = start[-1]
+    n_loose = loose[0]
+    key = np.full(slots + n_loose, -1, dtype=np.int64)
+    fill = np.zeros(start.shape[0], dtype=np.int64)
+    for j in range(slots + n_loose):
+        if j < slots:
+            if sx[j] < np.inf:
+                key[j] = cell_key(sx[j], sz[j], cells)
+        else:
+            i = loose[j - slots + 1]
+            if exit_step[i] < 0:
+                key[j] = cell_key(tx[i], tz[i], cells)
+        if key[j] >= 0:
+            fill[key[j] + 1] += 1
+    for c in range(start.shape[0] - 1):
+        fill[c + 1] += fill[c]
+    start[:] = fill
+    total = fill[-1]
+    new_order = np.empty(total, dtype=np.int64)
+    new_x = np.empty(total)
+    new_z = np.empty(total)
+    for j in range(slots + n_loose):
+        c = key[j]
+        if c >= 0:
+            k = fill[c]
+            fill[c] = k + 1
+            if j < slots:
+                new_order[k], new_x[k], new_z[k] = order[j], sx[j], sz[j]
+            else:
+                i = loose[j - slots + 1]
+                new_order[k], new_x[k], new_z[k] = i, tx[i], tz[i]
+    order[:total] = new_order
+    sx[:total] = bx[:total] = new_x
+    sz[:total] = bz[:total] = new_z
+    forget_loose(cells)
 
 
 @inline_kernel
-def column_slots(a, mx, mz, cells):
-    """The slots of column a in the cells that meet the reach disk around (mx, mz):
-    (first, end), empty if none."""
-    start, x0, z0, h, ncz, reach = cells[5], cells[6], cells[7], cells[8], cells[10], cells[11]
-    inv_hz = 1.0 / cells[13]
-    gap = max(0.0, max(x0 + a * h - mx, mx - (x0 + (a + 1) * h)))
-    if gap > reach:
-        return 0, 0
-    half = np.sqrt(reach * reach - gap * gap)
-    return (start[a * ncz + bin_index(mz - half, z0, inv_hz, ncz)],
-            start[a * ncz + bin_index(mz + half, z0, inv_hz, ncz) + 1])
+def gather_slots(mx, mz, radius2, cells):
+    """The slots whose positions lie within √radius2 of (mx, mz), into ``hits``; returns how
+    many. Scans the cells of the rectangle around the reach disk, the same rows in every
+    column (trimming each column to the disk measured slower), and compacts branch-free:
+    the distance test is unpredictable."""
+    sx, sz, start, ncz, reach, hits = (cells.sx, cells.sz, cells.start, cells.ncz, cells.reach,
+                                       cells.hits)
+    b0 = bin_index(mz - reach, cells.z0, 1.0 / cells.hz, ncz)
+    b1 = bin_index(mz + reach, cells.z0, 1.0 / cells.hz, ncz) + 1
+    found = 0
+    for a in range(bin_index(mx - reach, cells.x0, 1.0 / cells.hx, cells.ncx),
+                   bin_index(mx + reach, cells.x0, 1.0 / cells.hx, cells.ncx) + 1):
+        for j in range(start[a * ncz + b0], start[a * ncz + b1]):
+            rx = sx[j] - mx
+            rz = sz[j] - mz
+            # hits[found] exists: found ≤ the slots scanned so far < the number of tracers
+            hits[found] = j
+            found += rx * rx + rz * rz < radius2
+    return found
 
 
 @inline_kernel
 def leave_slot(j, x, z, tx, tz, cells):
     """Slot j's tracer, now at (x, z), further than the skin from where it was sorted:
     joins the loose list. Returns whether all must be sorted again (the list was full)."""
-    order, sx, sz, loose = cells[0], cells[1], cells[2], cells[12]
+    sx, sz, loose = cells.sx, cells.sz, cells.loose
     if loose[0] == loose.shape[0] - 1:
         # full: it stays (this step has tested the slot already) until all are sorted
         # again at the end of the step
         sx[j] = x
         sz[j] = z
         return True
-    i = order[j]
+    i = cells.order[j]
     tx[i] = x
     tz[i] = z
     sx[j] = np.inf
     sz[j] = np.inf
     loose[0] += 1
     loose[loose[0]] = i
+    grow_loose_box(x, z, cells)
     return False
 
 
@@ -173,59 +266,80 @@ def anchor_at(i, x, z, spot, anchor):
 
 
 @inline_kernel
-def move_tracers(mx, mz, dx, dz, kind, radius, w0, inv_two_sigma2, tx, tz, exit_step,
-                 anchor, spot, cells, x_left, x_right, z_bottom, z_top, exit_lo, exit_hi,
-                 step_index, tsums, bins_x0, bins_z0, inv_hx, inv_hz):
-    """Move the tracers near credit point (mx, mz) by −w ΔR for the step ΔR = (dx, dz).
+def buffer_credit(credits, credit_ids, n, mx, mz, dx, dz, step_index, spot):
+    """Credit n of a walk's buffer: the step (dx, dz) credited at (mx, mz), the walk's
+    global step ``step_index``, of spot ``spot``. Returns n + 1."""
+    credits[n, 0] = mx
+    credits[n, 1] = mz
+    credits[n, 2] = dx
+    credits[n, 3] = dz
+    credit_ids[n, 0] = step_index
+    credit_ids[n, 1] = spot
+    return n + 1
+
+
+@kernel
+def move_tracers(credits, credit_ids, n_credits, influence_params, tracers, cells, box, tsums,
+                 bins):
+    """Move the tracers by −w ΔR for each of the buffered steps credits[:n_credits], in
+    order: step k is ΔR = (credits[k, 2], credits[k, 3]) credited at (credits[k, 0],
+    credits[k, 1]), the walk's global step credit_ids[k, 0], of spot credit_ids[k, 1].
+    ``influence_params`` = (kind, R, w0, 1/2σ²), ``tracers`` = (tx, tz, exit_step, anchor), ``box``
+    = (x_left, x_right, z_bottom, z_top, exit_lo, exit_hi), ``bins`` = (x0, z0, 1/hx, 1/hz)
+    of ``tsums``.
 
     Tracers stay between the walls and above the bottom (mirror reflection); one that
     crosses the bottom within [exit_lo, exit_hi] is discharged: its ``exit_step`` becomes
-    ``step_index``, its exit position goes to ``tx``, ``tz``, and it leaves its slot.
+    the step's index, its exit position goes to ``tx``, ``tz``, and it leaves its slot.
     One pushed above ``z_top`` is reflected back. ``tsums[ix, iz]`` accumulates the
-    displacements, in the bin of the tracer's anchor: its position before the current spot
-    ``spot`` first moved it (docs/physics.md §7). The anchor only picks that bin, so
-    ``anchor[i]`` keeps (the spot that set it, ix, iz). Returns the number of tracers
-    moved.
+    displacements, in the bin of the tracer's anchor: its position before the step's spot
+    first moved it (docs/physics.md §7). The anchor only picks that bin, so ``anchor[i]``
+    keeps (the spot that set it, ix, iz). Returns the number of tracer updates.
     """
-    order, sx, sz, bx, bz, loose = cells[0], cells[1], cells[2], cells[3], cells[4], cells[12]
+    kind, radius, w0, inv_two_sigma2 = influence_params
+    tx, tz, exit_step, anchor = tracers
+    x_left, x_right, z_bottom, z_top, exit_lo, exit_hi = box
+    bins_x0, bins_z0, inv_hx, inv_hz = bins
+    order, sx, sz, bx, bz, loose, hits = (cells.order, cells.sx, cells.sz, cells.bx, cells.bz,
+                                          cells.loose, cells.hits)
     nbx, nbz = tsums.shape[0], tsums.shape[1]
-    skin2 = (cells[11] - radius) ** 2
+    skin2 = (cells.reach - radius) ** 2
     radius2 = radius * radius
-    found = 0
-    full = False
-    # the loose tracers first: those that join the list during this step have moved
-    for k in range(1, loose[0] + 1):
-        i = loose[k]
-        rx = tx[i] - mx
-        rz = tz[i] - mz
-        r2 = rx * rx + rz * rz
-        if r2 >= radius2 or exit_step[i] >= 0:
-            continue
-        found += 1
-        w = influence(kind, r2, radius2, w0, inv_two_sigma2)
-        if anchor[i, 0] != spot:
-            anchor[i, 0] = spot
-            anchor[i, 1] = bin_index(tx[i], bins_x0, inv_hx, nbx)
-            anchor[i, 2] = bin_index(tz[i], bins_z0, inv_hz, nbz)
-        tx[i], tz[i], gone = box_tracer_move(tx[i], tz[i], anchor[i, 1], anchor[i, 2], w, dx,
-                                             dz, x_left, x_right, z_bottom, z_top, exit_lo,
-                                             exit_hi, tsums)
-        if gone:
-            exit_step[i] = step_index
-    a0, a1 = column_range(mx, cells)
-    for a in range(a0, a1 + 1):
-        first, end = column_slots(a, mx, mz, cells)
-        for j in range(first, end):
-            rx = sx[j] - mx
-            rz = sz[j] - mz
+    updates = 0
+    for k in range(n_credits):
+        mx, mz, dx, dz = credits[k, 0], credits[k, 1], credits[k, 2], credits[k, 3]
+        spot = credit_ids[k, 1]
+        full = False
+        # the loose tracers first: those that join the list during this step have moved
+        for q in range(1, loose[0] + 1 if near_loose(mx, mz, radius, cells) else 1):
+            i = loose[q]
+            rx = tx[i] - mx
+            rz = tz[i] - mz
             r2 = rx * rx + rz * rz
-            if r2 >= radius2:
+            if r2 >= radius2 or exit_step[i] >= 0:
                 continue
-            found += 1
+            updates += 1
             w = influence(kind, r2, radius2, w0, inv_two_sigma2)
-            i = order[j]
+            if anchor[i, 0] != spot:
+                anchor[i, 0] = spot
+                anchor[i, 1] = bin_index(tx[i], bins_x0, inv_hx, nbx)
+                anchor[i, 2] = bin_index(tz[i], bins_z0, inv_hz, nbz)
+            tx[i], tz[i], gone = box_tracer_move(tx[i], tz[i], anchor[i, 1], anchor[i, 2], w,
+                                                 dx, dz, x_left, x_right, z_bottom, z_top,
+                                                 exit_lo, exit_hi, tsums)
+            if gone:
+                exit_step[i] = credit_ids[k, 0]
+            grow_loose_box(tx[i], tz[i], cells)
+        gathered = gather_slots(mx, mz, radius2, cells)
+        updates += gathered
+        for h in range(gathered):
+            j = hits[h]
             x = sx[j]
             z = sz[j]
+            rx = x - mx
+            rz = z - mz
+            w = influence_inside(kind, rx * rx + rz * rz, w0, inv_two_sigma2)
+            i = order[j]
             if anchor[i, 0] != spot:
                 anchor[i, 0] = spot
                 anchor[i, 1] = bin_index(x, bins_x0, inv_hx, nbx)
@@ -235,7 +349,7 @@ def move_tracers(mx, mz, dx, dz, kind, radius, w0, inv_two_sigma2, tx, tz, exit_
             if gone:
                 tx[i] = x
                 tz[i] = z
-                exit_step[i] = step_index
+                exit_step[i] = credit_ids[k, 0]
                 sx[j] = np.inf
                 sz[j] = np.inf
                 continue
@@ -246,10 +360,9 @@ def move_tracers(mx, mz, dx, dz, kind, radius, w0, inv_two_sigma2, tx, tz, exit_
                 sz[j] = z
             elif leave_slot(j, x, z, tx, tz, cells):
                 full = True
-    if full:
-        sync_positions(tx, tz, exit_step, cells)
-        build_cells(tx, tz, exit_step, cells)
-    return found
+        if full:
+            rebuild_cells(tx, tz, exit_step, cells)
+    return updates
 
 
 @inline_kernel
@@ -290,42 +403,48 @@ def annulus_tracer_move(x, y, cx, cy, w, dx, dy, r_in, r_out, tsums, bins_r0, in
     return x, y
 
 
-@inline_kernel
-def move_tracers_annulus(mx, my, dx, dy, kind, radius, w0, inv_two_sigma2, tx, ty, exit_step,
-                         anchor, spot, cells, r_in, r_out, tsums, bins_r0, inv_hr, htheta):
-    """Move the tracers near credit point (mx, my) by −w ΔR for the step ΔR = (dx, dy)
-    (Cartesian), inside the annulus r_in < r < r_out (radial reflection, r → 2R − r).
+@kernel
+def move_tracers_annulus(credits, credit_ids, n_credits, influence_params, tracers, cells,
+                         walls, tsums, bins):
+    """Move the tracers by −w ΔR for each of the buffered steps credits[:n_credits], in order
+    (as ``move_tracers``; ΔR and the credit point Cartesian, credit_ids[k, 1] the spot),
+    inside the annulus ``walls`` = (r_in, r_out) (radial reflection, r → 2R − r).
     ``tsums[ir, itheta]`` accumulates the displacements' (r̂, θ̂) components, in the bin and
-    frame of the tracer's anchor (``anchor_at``). Returns the number of tracers moved."""
-    order, sx, sy, bx, by, loose = (cells[0], cells[1], cells[2], cells[3], cells[4],
-                                    cells[12])
-    skin2 = (cells[11] - radius) ** 2
+    frame of the tracer's anchor (``anchor_at``); ``bins`` = (r0, 1/hr, hθ). Returns the
+    number of tracer updates."""
+    kind, radius, w0, inv_two_sigma2 = influence_params
+    tx, ty, exit_step, anchor = tracers
+    r_in, r_out = walls
+    bins_r0, inv_hr, htheta = bins
+    order, sx, sy, bx, by, loose, hits = (cells.order, cells.sx, cells.sz, cells.bx, cells.bz,
+                                          cells.loose, cells.hits)
+    skin2 = (cells.reach - radius) ** 2
     radius2 = radius * radius
-    found = 0
-    full = False
-    for k in range(1, loose[0] + 1):
-        i = loose[k]
-        rx = tx[i] - mx
-        ry = ty[i] - my
-        r2 = rx * rx + ry * ry
-        if r2 >= radius2:
-            continue
-        found += 1
-        w = influence(kind, r2, radius2, w0, inv_two_sigma2)
-        cx, cy = anchor_at(i, tx[i], ty[i], spot, anchor)
-        tx[i], ty[i] = annulus_tracer_move(tx[i], ty[i], cx, cy, w, dx, dy, r_in, r_out, tsums,
-                                           bins_r0, inv_hr, htheta)
-    a0, a1 = column_range(mx, cells)
-    for a in range(a0, a1 + 1):
-        first, end = column_slots(a, mx, my, cells)
-        for j in range(first, end):
-            rx = sx[j] - mx
-            ry = sy[j] - my
+    updates = 0
+    for k in range(n_credits):
+        mx, my, dx, dy = credits[k, 0], credits[k, 1], credits[k, 2], credits[k, 3]
+        spot = credit_ids[k, 1]
+        full = False
+        for q in range(1, loose[0] + 1 if near_loose(mx, my, radius, cells) else 1):
+            i = loose[q]
+            rx = tx[i] - mx
+            ry = ty[i] - my
             r2 = rx * rx + ry * ry
             if r2 >= radius2:
                 continue
-            found += 1
+            updates += 1
             w = influence(kind, r2, radius2, w0, inv_two_sigma2)
+            cx, cy = anchor_at(i, tx[i], ty[i], spot, anchor)
+            tx[i], ty[i] = annulus_tracer_move(tx[i], ty[i], cx, cy, w, dx, dy, r_in, r_out,
+                                               tsums, bins_r0, inv_hr, htheta)
+            grow_loose_box(tx[i], ty[i], cells)
+        gathered = gather_slots(mx, my, radius2, cells)
+        updates += gathered
+        for h in range(gathered):
+            j = hits[h]
+            rx = sx[j] - mx
+            ry = sy[j] - my
+            w = influence_inside(kind, rx * rx + ry * ry, w0, inv_two_sigma2)
             cx, cy = anchor_at(order[j], sx[j], sy[j], spot, anchor)
             x, y = annulus_tracer_move(sx[j], sy[j], cx, cy, w, dx, dy, r_in, r_out, tsums,
                                        bins_r0, inv_hr, htheta)
@@ -336,10 +455,9 @@ def move_tracers_annulus(mx, my, dx, dy, kind, radius, w0, inv_two_sigma2, tx, t
                 sy[j] = y
             elif leave_slot(j, x, y, tx, ty, cells):
                 full = True
-    if full:
-        sync_positions(tx, ty, exit_step, cells)
-        build_cells(tx, ty, exit_step, cells)
-    return found
+        if full:
+            rebuild_cells(tx, ty, exit_step, cells)
+    return updates
 
 
 @kernel

@@ -15,7 +15,8 @@ import numpy as np
 from .jit import kernel
 from .fold import bin_index, reflect_into
 from .steps import drift_direction, seed_rule_step
-from .tracers import move_tracers, record_sample, sync_positions
+from .tracers import (CREDIT_BUFFER, SortedCells, buffer_credit, move_tracers, record_sample,
+                      sync_positions)
 
 
 @kernel
@@ -66,8 +67,8 @@ def walk_box_seed_rule(rng, n_spots, step,
         rng, n_spots, step, x_left, x_right, z_bottom, z_top, inject_lo, inject_hi,
         field, field_x0, field_z0, field_hx, field_hz, bins_x0, bins_z0, bins_hx, bins_hz,
         sums, max_steps, (none, none, index, np.empty((0, 3), dtype=np.int64)),
-        (index, none, none, none, none, np.zeros(2, dtype=np.int64), 0.0, 0.0, 1.0, 1, 1, 1.0,
-         np.zeros(2, dtype=np.int64), 1.0),
+        SortedCells(index, none, none, none, none, np.zeros(2, dtype=np.int64), 0.0, 0.0, 1.0,
+                    1.0, 1, 1, 1.0, np.zeros(1, dtype=np.int64), np.empty(4), index),
         (0, 1.0, 0.0, 1.0), np.zeros((1, 1, 2)), np.empty((0, 0, 2)), 1)
     return exited, stuck, steps
 
@@ -100,12 +101,19 @@ def walk_box(rng, n_spots, step,
     exited = 0
     stuck = 0
     steps = 0
-    tx, tz, exit_step, anchor = tracers
-    kind, radius, w0, inv_two_sigma2 = influence
+    tx, tz, exit_step, _ = tracers
     has_tracers = tx.shape[0] > 0
     updates = 0
+    credits = np.empty((CREDIT_BUFFER if has_tracers else 0, 4))
+    credit_ids = np.empty((credits.shape[0], 2), dtype=np.int64)
+    n_credits = 0
+    box = (x_left, x_right, z_bottom, z_top, inject_lo, inject_hi)
+    tbins = (bins_x0, bins_z0, inv_hx, inv_hz)
     for spot in range(n_spots):
         if has_tracers and spot % sample_interval == 0:
+            updates += move_tracers(credits, credit_ids, n_credits, influence, tracers, cells,
+                                    box, tsums, tbins)
+            n_credits = 0
             sync_positions(tx, tz, exit_step, cells)
             record_sample(samples, spot // sample_interval, tx, tz, exit_step)
         x = inject_lo + (inject_hi - inject_lo) * rng.random()
@@ -123,12 +131,12 @@ def walk_box(rng, n_spots, step,
             if mz < z_top:
                 credit_step(sums, mx, mz, px * sx, pz * sz, bins_x0, bins_z0, inv_hx, inv_hz)
                 if has_tracers:
-                    updates += move_tracers(mx, mz, px * sx, pz * sz, kind, radius, w0,
-                                            inv_two_sigma2, tx, tz, exit_step, anchor,
-                                            spot, cells,
-                                            x_left, x_right, z_bottom, z_top, inject_lo,
-                                            inject_hi, steps + n, tsums, bins_x0, bins_z0,
-                                            inv_hx, inv_hz)
+                    n_credits = buffer_credit(credits, credit_ids, n_credits, mx, mz, px * sx,
+                                              pz * sz, steps + n, spot)
+                    if n_credits == credits.shape[0]:
+                        updates += move_tracers(credits, credit_ids, n_credits, influence,
+                                                tracers, cells, box, tsums, tbins)
+                        n_credits = 0
             x = xe
             z = ze
             if z >= z_top:
@@ -136,6 +144,8 @@ def walk_box(rng, n_spots, step,
                 break
         steps += n
     if has_tracers:
+        updates += move_tracers(credits, credit_ids, n_credits, influence, tracers, cells, box,
+                                tsums, tbins)
         sync_positions(tx, tz, exit_step, cells)
         record_sample(samples, (n_spots + sample_interval - 1) // sample_interval, tx, tz,
                       exit_step)

@@ -13,7 +13,8 @@ same way, with the radial component flipped.
 import numpy as np
 
 from .jit import kernel
-from .tracers import move_tracers_annulus, polar_bin, record_sample, sync_positions
+from .tracers import (CREDIT_BUFFER, buffer_credit, move_tracers_annulus, polar_bin,
+                      record_sample, sync_positions)
 from .steps import (mcp_drift_direction, seed_rule_moments, seed_rule_step, slipline_choice,
                     slipline_moments_from_choice, slipline_step_from_choice, slipline_substep)
 
@@ -80,13 +81,20 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
     length, back = slipline_substep(step, backward, substeps)
     start_recording = burn_in * substeps
     total = (burn_in + steps) * substeps
-    tx, ty, exit_step, anchor = tracers
-    kind, radius, w0, inv_two_sigma2 = influence
+    tx, ty, exit_step, _ = tracers
     has_tracers = tx.shape[0] > 0
     updates = 0
+    credits = np.empty((CREDIT_BUFFER if has_tracers else 0, 4))
+    credit_ids = np.empty((credits.shape[0], 2), dtype=np.int64)
+    n_credits = 0
+    walls = (r_in, r_out)
+    tbins = (bins_r0, inv_hr, bins_htheta)
     n_spots = x_start.shape[0]
     for k in range(n_spots):
         if has_tracers and k % sample_interval == 0:
+            updates += move_tracers_annulus(credits, credit_ids, n_credits, influence, tracers,
+                                            cells, walls, tsums, tbins)
+            n_credits = 0
             sync_positions(tx, ty, exit_step, cells)
             record_sample(samples, k // sample_interval, tx, ty, exit_step)
         x = x_start[k]
@@ -121,11 +129,14 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
                 sums[ir, it, 1] += d_r
                 sums[ir, it, 2] += d_t
                 if has_tracers:
-                    updates += move_tracers_annulus(
-                        folded * ux, folded * uy, d_r * ux - d_t * uy, d_r * uy + d_t * ux,
-                        kind, radius, w0, inv_two_sigma2, tx, ty, exit_step, anchor, k,
-                        cells, r_in,
-                        r_out, tsums, bins_r0, inv_hr, bins_htheta)
+                    n_credits = buffer_credit(credits, credit_ids, n_credits, folded * ux,
+                                              folded * uy, d_r * ux - d_t * uy,
+                                              d_r * uy + d_t * ux, t, k)
+                    if n_credits == credits.shape[0]:
+                        updates += move_tracers_annulus(credits, credit_ids, n_credits,
+                                                        influence, tracers, cells, walls,
+                                                        tsums, tbins)
+                        n_credits = 0
             x += dx
             y += dy
             e2 = x * x + y * y
@@ -135,6 +146,8 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
                 x *= folded / re
                 y *= folded / re
     if has_tracers:
+        updates += move_tracers_annulus(credits, credit_ids, n_credits, influence, tracers,
+                                        cells, walls, tsums, tbins)
         sync_positions(tx, ty, exit_step, cells)
         record_sample(samples, (n_spots + sample_interval - 1) // sample_interval, tx, ty,
                       exit_step)
