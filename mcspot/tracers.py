@@ -26,7 +26,7 @@ from . import kernels
 GAUSSIAN_SIGMA = 0.5        # σ / R_s of the truncated Gaussian
 FIT_FALL = 0.2             # b_p is fitted over falls up to this fraction of the silo height
 SKIN = 0.3                 # a tracer leaves its sorted slot when it has moved SKIN · R_s
-COLUMNS_PER_REACH = 1      # cells (1 + SKIN) R_s wide (half that measured 3 % slower) ...
+COLUMNS_PER_REACH = 1      # cells (1 + SKIN) R_s wide (half that measured slower) ...
 ROWS_PER_REACH = 8         # ... and (1 + SKIN) R_s / 8 tall: a column's run of slots is one
                            # read, so short cells only trim its ends
 LOOSE = 64                 # tracers out of their slots before all are sorted again

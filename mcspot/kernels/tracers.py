@@ -4,8 +4,8 @@ A spot step ΔR credited at point m (the folded midpoint, see ``walk2d.box_step`
 tracer p with |p − m| < R by Δp = −w(|p − m|) ΔR, all tracers from their positions before
 the step. The walks buffer their credited steps (``buffer_credit``) and move the tracers
 for a buffer of them in one call (``move_tracers``, ``move_tracers_annulus``): the tracers
-do not act back on the spots, and a call per step, even inlined at numba's IR level,
-measured 1.5x slower (numba counts references to the array arguments at each call).
+do not act back on the spots, and a call per step measured 1.7x slower, 1.5x inlined at
+numba's IR level (numba counts references to the array arguments at each call).
 
 Neighbour search: the tracers still inside are sorted by cell (a counting sort), with their
 positions copied in that order, so that the tracers of a column of cells lie in one
@@ -284,9 +284,9 @@ def move_tracers(credits, credit_ids, n_credits, influence_params, tracers, cell
     """Move the tracers by −w ΔR for each of the buffered steps credits[:n_credits], in
     order: step k is ΔR = (credits[k, 2], credits[k, 3]) credited at (credits[k, 0],
     credits[k, 1]), the walk's global step credit_ids[k, 0], of spot credit_ids[k, 1].
-    ``influence_params`` = (kind, R, w0, 1/2σ²), ``tracers`` = (tx, tz, exit_step, anchor), ``box``
-    = (x_left, x_right, z_bottom, z_top, exit_lo, exit_hi), ``bins`` = (x0, z0, 1/hx, 1/hz)
-    of ``tsums``.
+    ``influence_params`` = (kind, R, w0, 1/2σ²), ``tracers`` = (tx, tz, exit_step,
+    anchor), ``box`` = (x_left, x_right, z_bottom, z_top, exit_lo, exit_hi), ``bins`` =
+    (x0, z0, 1/hx, 1/hz) of ``tsums``.
 
     Tracers stay between the walls and above the bottom (mirror reflection); one that
     crosses the bottom within [exit_lo, exit_hi] is discharged: its ``exit_step`` becomes
