@@ -152,6 +152,38 @@ def move_tracers(tx, tz, mx, mz, dx, dz, influence, x_left, x_right, z_top, z_bo
     return len(i)
 
 
+def move_tracers_annulus(tx, ty, mx, my, dx, dy, influence, r_in, r_out, anchor, spot, tsums,
+                         bins):
+    """Brute-force ``kernels.move_tracers_annulus`` for one step ΔR = (dx, dy) of spot
+    ``spot`` credited at (mx, my), in place: every tracer's distance to the credit point;
+    ``anchor`` = (ax, ay, last) as ``kernels.tracers.anchor_at``; ``tsums`` gets the
+    (r̂, θ̂) components of −w ΔR in the bin and frame of each tracer's anchor, ``bins`` =
+    (r0, 1/hr, hθ). Returns the number moved."""
+    ax, ay, last = anchor
+    r0, inv_hr, htheta = bins
+    nr, nt = tsums.shape[0], tsums.shape[1]
+    i = np.flatnonzero((tx - mx) ** 2 + (ty - my) ** 2 < influence.radius ** 2)
+    fresh = i[last[i] != spot]
+    last[fresh], ax[fresh], ay[fresh] = spot, tx[fresh], ty[fresh]
+    w = influence((tx[i] - mx) ** 2 + (ty[i] - my) ** 2)
+    r = np.sqrt(ax[i] ** 2 + ay[i] ** 2)
+    ux, uy = ax[i] / r, ay[i] / r
+    ir = np.clip(((r - r0) * inv_hr).astype(np.int64), 0, nr - 1)
+    theta = np.mod(np.arctan2(ay[i], ax[i]), 2 * np.pi)
+    it = np.minimum((theta / htheta).astype(np.int64), nt - 1) if nt > 1 else np.zeros_like(ir)
+    px, py = -w * dx, -w * dy
+    np.add.at(tsums[..., 0], (ir, it), px * ux + py * uy)
+    np.add.at(tsums[..., 1], (ir, it), py * ux - px * uy)
+    x, y = tx[i] + px, ty[i] + py
+    e = np.sqrt(x * x + y * y)
+    wall = np.where(e > r_out, r_out, np.where(e < r_in, r_in, np.nan))
+    f = ~np.isnan(wall)
+    # in the kernel's order of operations, for the same bits
+    x[f], y[f] = (x[f] * (2.0 * wall[f] - e[f]) / e[f], y[f] * (2.0 * wall[f] - e[f]) / e[f])
+    tx[i], ty[i] = x, y
+    return len(i)
+
+
 def walk_box_tracers(rng, n_spots, step, x_left, x_right, z_top, inject_lo, inject_hi,
                      tx, tz, influence, max_steps):
     """The seed-rule box walk (d̂ = ẑ) one spot at a time, moving the tracers ``tx``, ``tz``

@@ -11,6 +11,7 @@ from mcspot.ensemble import realization_seed, run_realization
 from mcspot.geometry import make_geometry
 from mcspot.io import read_result
 from mcspot.run import run
+from mcspot.reference import move_tracers_annulus as numpy_move_tracers_annulus
 from mcspot.tracers import Influence, fresh_anchor, initial_positions_annulus, sorted_cells
 
 COUETTE = ["geometry.kind=couette", "grid.spacing=1", "couette.burn_in=10", "couette.steps=100",
@@ -147,6 +148,48 @@ def test_annulus_step_moves_exactly_the_tracers_within_the_radius():
         assert np.allclose(tsums[:, 0, 1], azimuthal, rtol=0, atol=1e-12)
         rr = np.hypot(tx, ty)
         assert np.all((rr >= r_in) & (rr <= r_out))
+
+
+def test_buffered_steps_of_several_spots_against_brute_force():
+    """Buffers of 40 steps from several spots each, as the walk passes them, with a tiny
+    skin and a 3-place loose list (tracers leave their slots and are sorted again often):
+    after every call the same updates, the same positions to the bit, the same anchors,
+    and the same (r̂, θ̂) bin sums as the brute-force NumPy update step by step."""
+    inf = Influence("uniform", 2.5, 0.15, 0.8)
+    r_in, r_out = 30.0, 60.0
+    rng = np.random.default_rng(5)
+    tx, ty = initial_positions_annulus(rng, 3000, "random", r_in, r_out)
+    exit_step = np.full(len(tx), -1, dtype=np.int64)
+    cells = sorted_cells(tx, ty, exit_step, (-r_out, r_out, -r_out, r_out), inf.radius,
+                         skin=0.02, loose=3)
+    ref_x, ref_y = tx.copy(), ty.copy()
+    anchor, ref_anchor = fresh_anchor(tx, ty), fresh_anchor(tx, ty)
+    bins = (r_in, 10 / (r_out - r_in), 2 * np.pi / 8)
+    tsums, ref_tsums = np.zeros((10, 8, 2)), np.zeros((10, 8, 2))
+    spot = sorts = spots_per_call = 0
+    for call in range(40):
+        radius = rng.uniform(r_in, r_in + 8.0, 40)
+        angle = rng.uniform(0, 2 * np.pi, 40)
+        credits = np.column_stack([radius * np.cos(angle), radius * np.sin(angle),
+                                   rng.normal(0, 20, (40, 2))])
+        spots = spot + np.cumsum(rng.random(40) < 0.2)
+        spot = spots[-1]
+        spots_per_call += len(np.unique(spots)) > 1
+        start = cells.start.copy()
+        moved = kernels.move_tracers_annulus(credits, np.column_stack([np.zeros(40, int), spots]),
+                                             40, inf.kernel_args(),
+                                             (tx, ty, exit_step, anchor), cells, (r_in, r_out),
+                                             tsums, bins)
+        sorts += not np.array_equal(cells.start, start)
+        assert moved == sum(numpy_move_tracers_annulus(ref_x, ref_y, *c, inf, r_in, r_out,
+                                                       ref_anchor, s, ref_tsums, bins)
+                            for c, s in zip(credits, spots))
+        kernels.sync_positions(tx, ty, exit_step, cells)
+        assert np.array_equal(tx, ref_x) and np.array_equal(ty, ref_y)
+        assert all(np.array_equal(a, b) for a, b in zip(anchor, ref_anchor))
+        # the same kicks, summed in another order
+        assert np.allclose(tsums, ref_tsums, rtol=0, atol=1e-12)
+    assert sorts > 10 and spots_per_call > 30, (sorts, spots_per_call)
 
 
 def test_lattice_and_random_starts_fill_the_annulus():

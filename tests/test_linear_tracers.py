@@ -59,10 +59,10 @@ def test_grain_volume_displaced_by_a_part_on_a_lattice(kind):
         m = rng.uniform(-h / 2, h / 2, 3)
         step = rng.normal(0.0, 1.0, 3)
         tsums = np.zeros((1, 1, 3))
-        moved = kernels.move_tracers_box3d(m[0], 10.0 + m[1], 10.0 + m[2], *step, kind_code,
-                                           radius, w0, inv, tx, ty, tz, fresh_anchor(tx, tz), 0,
-                                           cells, -40.0, 40.0,
-                                           0.0, 20.0, tsums, -40.0, 0.0, 1 / 80, 1 / 20)
+        moved = kernels.move_tracers_box3d(
+            np.array([[m[0], 10.0 + m[1], 10.0 + m[2], *step]]), np.zeros(1, dtype=np.int64), 1,
+            (kind_code, radius, w0, inv), (tx, ty, tz, fresh_anchor(tx, tz)), cells,
+            (-40.0, 40.0, 0.0, 20.0), tsums, (-40.0, 0.0, 1 / 80, 1 / 20))
         r2 = (x - m[0]) ** 2 + (y - 10 - m[1]) ** 2 + (z - 10 - m[2]) ** 2
         w_sum = inf(r2).sum()
         assert moved == (r2 < radius ** 2).sum() and len(tx) == len(x)
@@ -105,9 +105,10 @@ def test_3d_part_moves_exactly_the_tracers_within_the_radius(length):
         step = rng.normal(0, 60, 3)
         before = np.array([tx, ty, tz])
         tsums = np.zeros((10, 8, 3))
-        moved = kernels.move_tracers_box3d(*m, *step, kind, radius, w0, inv, tx, ty, tz,
-                                           fresh_anchor(tx, tz), 0, cells,
-                                           xl, xr, zb, zt, tsums, xl, zb, 1.0, 1.0)
+        moved = kernels.move_tracers_box3d(np.array([[*m, *step]]), np.zeros(1, dtype=np.int64),
+                                           1, inf.kernel_args(),
+                                           (tx, ty, tz, fresh_anchor(tx, tz)), cells,
+                                           (xl, xr, zb, zt), tsums, (xl, zb, 1.0, 1.0))
         d = before - m[:, None]
         d[1] -= length * np.round(d[1] / length)
         r2 = (d ** 2).sum(axis=0)

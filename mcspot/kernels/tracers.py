@@ -15,7 +15,7 @@ at the sort, so a step first gathers, branch-free, the slots within R of m among
 of the rectangle around the disk of radius R + s (``gather_slots``), then moves them; a
 slot is gathered once, so each tracer moves once, from its position before the step. A
 tracer that moves further than s leaves its slot for a short "loose" list, scanned in full
-at the steps that come near the box bounding it; when that list is full, everything is
+at the steps that come within R, along both axes, of the box bounding it; when that list is full, everything is
 sorted again, from the slots (``rebuild_cells``). (Sorting again at once measured slower:
 the tracers above the orifice are moved by nearly every spot.)
 
@@ -407,7 +407,8 @@ def annulus_tracer_move(x, y, cx, cy, w, dx, dy, r_in, r_out, tsums, bins_r0, in
 def move_tracers_annulus(credits, credit_ids, n_credits, influence_params, tracers, cells,
                          walls, tsums, bins):
     """Move the tracers by −w ΔR for each of the buffered steps credits[:n_credits], in order
-    (as ``move_tracers``; ΔR and the credit point Cartesian, credit_ids[k, 1] the spot),
+    (as ``move_tracers``; ΔR and the credit point Cartesian, credit_ids[k, 1] the spot,
+    credit_ids[k, 0] unused: no tracer leaves the annulus),
     inside the annulus ``walls`` = (r_in, r_out) (radial reflection, r → 2R − r).
     ``tsums[ir, itheta]`` accumulates the displacements' (r̂, θ̂) components, in the bin and
     frame of the tracer's anchor (``anchor_at``); ``bins`` = (r0, 1/hr, hθ). Returns the

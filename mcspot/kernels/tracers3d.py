@@ -66,60 +66,87 @@ def periodic_offset(d, length):
     return d
 
 
+@inline_kernel
+def buffer_part(parts, part_spots, n, mx, my, mz, dx, dy, dz, spot):
+    """Part n of a walk's buffer: ΔR = (dx, dy, dz) credited at (mx, my, mz), of spot
+    ``spot``. Returns n + 1."""
+    parts[n, 0] = mx
+    parts[n, 1] = my
+    parts[n, 2] = mz
+    parts[n, 3] = dx
+    parts[n, 4] = dy
+    parts[n, 5] = dz
+    part_spots[n] = spot
+    return n + 1
+
+
 @kernel
-def move_tracers_box3d(mx, my, mz, dx, dy, dz, kind, radius, w0, inv_two_sigma2, tx, ty, tz,
-                       anchor, spot, cells, x_left, x_right, z_bottom, z_top, tsums, bins_x0,
-                       bins_z0, inv_hx, inv_hz):
-    """Move the tracers within ``radius`` of (mx, my, mz) by −w ΔR for the part
-    ΔR = (dx, dy, dz): mirrored in the walls, the bottom and the surface, y taken modulo
-    the period. ``tsums[ix, iz]`` accumulates the displacements, in the (x, z) bin of the
-    tracer's anchor (``kernels.tracers.anchor_at``: its position before the current spot
-    ``spot`` first moved it). Returns the number of tracers moved."""
+def move_tracers_box3d(parts, part_spots, n_parts, influence_params, tracers, cells, box,
+                       tsums, bins):
+    """Move the tracers for each of the buffered parts parts[:n_parts], in order: part k is
+    ΔR = (parts[k, 3], parts[k, 4], parts[k, 5]) credited at (parts[k, 0], parts[k, 1],
+    parts[k, 2]), of spot part_spots[k] (the walks buffer them: a call per part pays
+    numba's reference counting of its array arguments). The tracers within R of the
+    credit point move by −w ΔR: mirrored in the walls, the bottom and the surface of
+    ``box`` = (x_left, x_right, z_bottom, z_top), y taken modulo the period.
+    ``influence_params`` = (kind, R, w0, 1/2σ²), ``tracers`` = (tx, ty, tz, anchor).
+    ``tsums[ix, iz]`` (``bins`` = (x0, z0, 1/hx, 1/hz)) accumulates the displacements, in
+    the (x, z) bin of the tracer's anchor (``kernels.tracers.anchor_at``: its position
+    before the part's spot first moved it). Returns the number of tracer updates."""
+    kind, radius, w0, inv_two_sigma2 = influence_params
+    tx, ty, tz, anchor = tracers
+    x_left, x_right, z_bottom, z_top = box
+    bins_x0, bins_z0, inv_hx, inv_hz = bins
     head, nxt, prv, cell_of, hits, hit_w, geo, dims = cells
     length = geo[5]
     ncx, ncy, ncz = dims[0], dims[1], dims[2]
     radius2 = radius * radius
-    a = bin_index(mx, geo[0], 1.0 / geo[2], ncx)
-    b = bin_index(my, 0.0, 1.0 / geo[3], ncy)
-    c = bin_index(mz, geo[1], 1.0 / geo[4], ncz)
-    # with fewer than 3 cells along y, b − 1 and b + 1 would be one cell, scanned twice
-    b_lo, b_hi = (b - 1, b + 1) if ncy >= 3 else (0, ncy - 1)
-    found = 0
-    for ia in range(max(a - 1, 0), min(a + 1, ncx - 1) + 1):
-        for jb in range(b_lo, b_hi + 1):
-            ib = jb % ncy
-            for ic in range(max(c - 1, 0), min(c + 1, ncz - 1) + 1):
-                i = head[(ia * ncy + ib) * ncz + ic]
-                while i >= 0:
-                    rx = tx[i] - mx
-                    ry = periodic_offset(ty[i] - my, length)
-                    rz = tz[i] - mz
-                    r2 = rx * rx + ry * ry + rz * rz
-                    if r2 < radius2:
-                        hits[found] = i
-                        hit_w[found] = influence(kind, r2, radius2, w0, inv_two_sigma2)
-                        found += 1
-                    i = nxt[i]
-    for k in range(found):
-        i = hits[k]
-        w = hit_w[k]
-        cx, cz = anchor_at(i, tx[i], tz[i], spot, anchor)
-        ix = bin_index(cx, bins_x0, inv_hx, tsums.shape[0])
-        iz = bin_index(cz, bins_z0, inv_hz, tsums.shape[1])
-        tsums[ix, iz, 0] -= w * dx
-        tsums[ix, iz, 1] -= w * dy
-        tsums[ix, iz, 2] -= w * dz
-        x, _ = reflect_into(tx[i] - w * dx, x_left, x_right)
-        z, _ = reflect_into(tz[i] - w * dz, z_bottom, z_top)
-        y = (ty[i] - w * dy) % length
-        tx[i] = x
-        ty[i] = y
-        tz[i] = z
-        cell = cell_of_point(x, y, z, geo, dims)
-        if cell != cell_of[i]:
-            unlink(i, head, nxt, prv, cell_of)
-            link(i, cell, head, nxt, prv, cell_of)
-    return found
+    updates = 0
+    for p in range(n_parts):
+        mx, my, mz = parts[p, 0], parts[p, 1], parts[p, 2]
+        dx, dy, dz = parts[p, 3], parts[p, 4], parts[p, 5]
+        a = bin_index(mx, geo[0], 1.0 / geo[2], ncx)
+        b = bin_index(my, 0.0, 1.0 / geo[3], ncy)
+        c = bin_index(mz, geo[1], 1.0 / geo[4], ncz)
+        # with fewer than 3 cells along y, b − 1 and b + 1 would be one cell, scanned twice
+        b_lo, b_hi = (b - 1, b + 1) if ncy >= 3 else (0, ncy - 1)
+        found = 0
+        for ia in range(max(a - 1, 0), min(a + 1, ncx - 1) + 1):
+            for jb in range(b_lo, b_hi + 1):
+                ib = jb % ncy
+                for ic in range(max(c - 1, 0), min(c + 1, ncz - 1) + 1):
+                    i = head[(ia * ncy + ib) * ncz + ic]
+                    while i >= 0:
+                        rx = tx[i] - mx
+                        ry = periodic_offset(ty[i] - my, length)
+                        rz = tz[i] - mz
+                        r2 = rx * rx + ry * ry + rz * rz
+                        if r2 < radius2:
+                            hits[found] = i
+                            hit_w[found] = influence(kind, r2, radius2, w0, inv_two_sigma2)
+                            found += 1
+                        i = nxt[i]
+        for k in range(found):
+            i = hits[k]
+            w = hit_w[k]
+            cx, cz = anchor_at(i, tx[i], tz[i], part_spots[p], anchor)
+            ix = bin_index(cx, bins_x0, inv_hx, tsums.shape[0])
+            iz = bin_index(cz, bins_z0, inv_hz, tsums.shape[1])
+            tsums[ix, iz, 0] -= w * dx
+            tsums[ix, iz, 1] -= w * dy
+            tsums[ix, iz, 2] -= w * dz
+            x, _ = reflect_into(tx[i] - w * dx, x_left, x_right)
+            z, _ = reflect_into(tz[i] - w * dz, z_bottom, z_top)
+            y = (ty[i] - w * dy) % length
+            tx[i] = x
+            ty[i] = y
+            tz[i] = z
+            cell = cell_of_point(x, y, z, geo, dims)
+            if cell != cell_of[i]:
+                unlink(i, head, nxt, prv, cell_of)
+                link(i, cell, head, nxt, prv, cell_of)
+        updates += found
+    return updates
 
 
 @kernel

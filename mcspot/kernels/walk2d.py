@@ -68,7 +68,8 @@ def walk_box_seed_rule(rng, n_spots, step,
         field, field_x0, field_z0, field_hx, field_hz, bins_x0, bins_z0, bins_hx, bins_hz,
         sums, max_steps, (none, none, index, np.empty((0, 3), dtype=np.int64)),
         SortedCells(index, none, none, none, none, np.zeros(2, dtype=np.int64), 0.0, 0.0, 1.0,
-                    1.0, 1, 1, 1.0, np.zeros(1, dtype=np.int64), np.empty(4), index),
+                    1.0, 1, 1, 1.0, np.zeros(1, dtype=np.int64),
+                    np.array([np.inf, -np.inf, np.inf, -np.inf]), index),
         (0, 1.0, 0.0, 1.0), np.zeros((1, 1, 2)), np.empty((0, 0, 2)), 1)
     return exited, stuck, steps
 

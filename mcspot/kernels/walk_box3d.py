@@ -12,7 +12,8 @@ import numpy as np
 from .jit import kernel
 from .steps import linear_cell_drift, seed_rule_step
 from .fold import bin_index, reflect_into
-from .tracers3d import move_tracers_box3d, record_sample_3d
+from .tracers import CREDIT_BUFFER
+from .tracers3d import buffer_part, move_tracers_box3d, record_sample_3d
 
 
 @kernel
@@ -41,14 +42,21 @@ def walk_closed_box(rng, x_start, z_start, burn_in, steps, substeps, step,
     inv_root = 1.0 / np.sqrt(substeps)
     part = step * inv_root
     start_recording = burn_in * substeps
-    tx, ty, tz, anchor = tracers
-    kind, radius, w0, inv_two_sigma2 = influence
+    tx, ty, tz, _ = tracers
     has_tracers = tx.shape[0] > 0
     length = cells[6][5]
     updates = 0
+    parts = np.empty((CREDIT_BUFFER if has_tracers else 0, 6))
+    part_spots = np.empty(parts.shape[0], dtype=np.int64)
+    n_parts = 0
+    box = (x_left, x_right, z_bottom, z_top)
+    tbins = (bins_x0, bins_z0, inv_hx, inv_hz)
     n_spots = x_start.shape[0]
     for k in range(n_spots):
         if has_tracers and k % sample_interval == 0:
+            updates += move_tracers_box3d(parts, part_spots, n_parts, influence, tracers, cells,
+                                          box, tsums, tbins)
+            n_parts = 0
             record_sample_3d(samples, k // sample_interval, tx, ty, tz)
         x = x_start[k]
         z = z_start[k]
@@ -70,16 +78,19 @@ def walk_closed_box(rng, x_start, z_start, burn_in, steps, substeps, step,
                 sums[ix, iz, 2] += sy
                 sums[ix, iz, 3] += pz * sz
                 if has_tracers:
-                    updates += move_tracers_box3d(
-                        mx, (y + 0.5 * sy) % length, mz, px * sx, sy, pz * sz, kind, radius,
-                        w0, inv_two_sigma2, tx, ty, tz, anchor, k, cells, x_left, x_right,
-                        z_bottom,
-                        z_top, tsums, bins_x0, bins_z0, inv_hx, inv_hz)
+                    n_parts = buffer_part(parts, part_spots, n_parts, mx, (y + 0.5 * sy) % length,
+                                          mz, px * sx, sy, pz * sz, k)
+                    if n_parts == parts.shape[0]:
+                        updates += move_tracers_box3d(parts, part_spots, n_parts, influence,
+                                                      tracers, cells, box, tsums, tbins)
+                        n_parts = 0
             x, _ = reflect_into(x + sx, x_left, x_right)
             z, _ = reflect_into(z + sz, z_bottom, z_top)
             if has_tracers:
                 y = (y + sy) % length
     if has_tracers:
+        updates += move_tracers_box3d(parts, part_spots, n_parts, influence, tracers, cells, box,
+                                      tsums, tbins)
         record_sample_3d(samples, (n_spots + sample_interval - 1) // sample_interval, tx, ty,
                          tz)
     return n_spots * steps, updates
