@@ -60,7 +60,7 @@ def test_grain_volume_displaced_by_a_part_on_a_lattice(kind):
         step = rng.normal(0.0, 1.0, 3)
         tsums = np.zeros((1, 1, 3))
         moved = kernels.move_tracers_box3d(
-            np.array([[m[0], 10.0 + m[1], 10.0 + m[2], *step]]), np.zeros(1, dtype=np.int64), 1,
+            np.array([[m[0], 10.0 + m[1], 10.0 + m[2], *step]]), np.zeros((1, 2), dtype=int), 1,
             (kind_code, radius, w0, inv), (tx, ty, tz, fresh_anchor(tx, tz)), cells,
             (-40.0, 40.0, 0.0, 20.0), tsums, (-40.0, 0.0, 1 / 80, 1 / 20))
         r2 = (x - m[0]) ** 2 + (y - 10 - m[1]) ** 2 + (z - 10 - m[2]) ** 2
@@ -105,7 +105,7 @@ def test_3d_part_moves_exactly_the_tracers_within_the_radius(length):
         step = rng.normal(0, 60, 3)
         before = np.array([tx, ty, tz])
         tsums = np.zeros((10, 8, 3))
-        moved = kernels.move_tracers_box3d(np.array([[*m, *step]]), np.zeros(1, dtype=np.int64),
+        moved = kernels.move_tracers_box3d(np.array([[*m, *step]]), np.zeros((1, 2), dtype=int),
                                            1, inf.kernel_args(),
                                            (tx, ty, tz, fresh_anchor(tx, tz)), cells,
                                            (xl, xr, zb, zt), tsums, (xl, zb, 1.0, 1.0))

@@ -15,9 +15,9 @@ at the sort, so a step first gathers, branch-free, the slots within R of m among
 of the rectangle around the disk of radius R + s (``gather_slots``), then moves them; a
 slot is gathered once, so each tracer moves once, from its position before the step. A
 tracer that moves further than s leaves its slot for a short "loose" list, scanned in full
-at the steps that come within R, along both axes, of the box bounding it; when that list is full, everything is
-sorted again, from the slots (``rebuild_cells``). (Sorting again at once measured slower:
-the tracers above the orifice are moved by nearly every spot.)
+at the steps that come within R, along both axes, of the box bounding it; when that list
+is full, everything is sorted again, from the slots (``rebuild_cells``). (Sorting again at
+once measured slower: the tracers above the orifice are moved by nearly every spot.)
 
 Tracer state, as arrays: positions ``tx``, ``tz`` (in tracer order; up to date for loose
 and discharged tracers, and for the others after ``sync_positions``), ``exit_step`` (−1
@@ -266,13 +266,12 @@ def anchor_at(i, x, z, spot, anchor):
 
 
 @inline_kernel
-def buffer_credit(credits, credit_ids, n, mx, mz, dx, dz, step_index, spot):
-    """Credit n of a walk's buffer: the step (dx, dz) credited at (mx, mz), the walk's
-    global step ``step_index``, of spot ``spot``. Returns n + 1."""
-    credits[n, 0] = mx
-    credits[n, 1] = mz
-    credits[n, 2] = dx
-    credits[n, 3] = dz
+def buffer_credit(credits, credit_ids, n, values, step_index, spot):
+    """Credit n of a walk's buffer: ``values`` (the credit point, then ΔR) into credits[n],
+    (the walk's global step ``step_index``, spot ``spot``) into credit_ids[n]. Returns
+    n + 1."""
+    for c in range(len(values)):
+        credits[n, c] = values[c]
     credit_ids[n, 0] = step_index
     credit_ids[n, 1] = spot
     return n + 1

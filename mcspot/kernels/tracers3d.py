@@ -66,29 +66,16 @@ def periodic_offset(d, length):
     return d
 
 
-@inline_kernel
-def buffer_part(parts, part_spots, n, mx, my, mz, dx, dy, dz, spot):
-    """Part n of a walk's buffer: ΔR = (dx, dy, dz) credited at (mx, my, mz), of spot
-    ``spot``. Returns n + 1."""
-    parts[n, 0] = mx
-    parts[n, 1] = my
-    parts[n, 2] = mz
-    parts[n, 3] = dx
-    parts[n, 4] = dy
-    parts[n, 5] = dz
-    part_spots[n] = spot
-    return n + 1
-
-
 @kernel
-def move_tracers_box3d(parts, part_spots, n_parts, influence_params, tracers, cells, box,
-                       tsums, bins):
+def move_tracers_box3d(parts, part_ids, n_parts, influence_params, tracers, cells, box, tsums,
+                       bins):
     """Move the tracers for each of the buffered parts parts[:n_parts], in order: part k is
     ΔR = (parts[k, 3], parts[k, 4], parts[k, 5]) credited at (parts[k, 0], parts[k, 1],
-    parts[k, 2]), of spot part_spots[k] (the walks buffer them: a call per part pays
-    numba's reference counting of its array arguments). The tracers within R of the
-    credit point move by −w ΔR: mirrored in the walls, the bottom and the surface of
-    ``box`` = (x_left, x_right, z_bottom, z_top), y taken modulo the period.
+    parts[k, 2]), of spot part_ids[k, 1] (``kernels.tracers.buffer_credit``; the walks
+    buffer them: a call per part pays numba's reference counting of its array arguments).
+    The tracers within R of the credit point move by −w ΔR: mirrored in the walls, the
+    bottom and the surface of ``box`` = (x_left, x_right, z_bottom, z_top), y taken modulo
+    the period.
     ``influence_params`` = (kind, R, w0, 1/2σ²), ``tracers`` = (tx, ty, tz, anchor).
     ``tsums[ix, iz]`` (``bins`` = (x0, z0, 1/hx, 1/hz)) accumulates the displacements, in
     the (x, z) bin of the tracer's anchor (``kernels.tracers.anchor_at``: its position
@@ -129,7 +116,7 @@ def move_tracers_box3d(parts, part_spots, n_parts, influence_params, tracers, ce
         for k in range(found):
             i = hits[k]
             w = hit_w[k]
-            cx, cz = anchor_at(i, tx[i], tz[i], part_spots[p], anchor)
+            cx, cz = anchor_at(i, tx[i], tz[i], part_ids[p, 1], anchor)
             ix = bin_index(cx, bins_x0, inv_hx, tsums.shape[0])
             iz = bin_index(cz, bins_z0, inv_hz, tsums.shape[1])
             tsums[ix, iz, 0] -= w * dx

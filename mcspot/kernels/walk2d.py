@@ -132,8 +132,8 @@ def walk_box(rng, n_spots, step,
             if mz < z_top:
                 credit_step(sums, mx, mz, px * sx, pz * sz, bins_x0, bins_z0, inv_hx, inv_hz)
                 if has_tracers:
-                    n_credits = buffer_credit(credits, credit_ids, n_credits, mx, mz, px * sx,
-                                              pz * sz, steps + n, spot)
+                    n_credits = buffer_credit(credits, credit_ids, n_credits,
+                                              (mx, mz, px * sx, pz * sz), steps + n, spot)
                     if n_credits == credits.shape[0]:
                         updates += move_tracers(credits, credit_ids, n_credits, influence,
                                                 tracers, cells, box, tsums, tbins)

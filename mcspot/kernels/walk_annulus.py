@@ -129,9 +129,9 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
                 sums[ir, it, 1] += d_r
                 sums[ir, it, 2] += d_t
                 if has_tracers:
-                    n_credits = buffer_credit(credits, credit_ids, n_credits, folded * ux,
-                                              folded * uy, d_r * ux - d_t * uy,
-                                              d_r * uy + d_t * ux, t, k)
+                    n_credits = buffer_credit(credits, credit_ids, n_credits,
+                                              (folded * ux, folded * uy, d_r * ux - d_t * uy,
+                                               d_r * uy + d_t * ux), t, k)
                     if n_credits == credits.shape[0]:
                         updates += move_tracers_annulus(credits, credit_ids, n_credits,
                                                         influence, tracers, cells, walls,

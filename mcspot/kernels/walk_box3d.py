@@ -12,8 +12,8 @@ import numpy as np
 from .jit import kernel
 from .steps import linear_cell_drift, seed_rule_step
 from .fold import bin_index, reflect_into
-from .tracers import CREDIT_BUFFER
-from .tracers3d import buffer_part, move_tracers_box3d, record_sample_3d
+from .tracers import CREDIT_BUFFER, buffer_credit
+from .tracers3d import move_tracers_box3d, record_sample_3d
 
 
 @kernel
@@ -47,14 +47,14 @@ def walk_closed_box(rng, x_start, z_start, burn_in, steps, substeps, step,
     length = cells[6][5]
     updates = 0
     parts = np.empty((CREDIT_BUFFER if has_tracers else 0, 6))
-    part_spots = np.empty(parts.shape[0], dtype=np.int64)
+    part_ids = np.empty((parts.shape[0], 2), dtype=np.int64)
     n_parts = 0
     box = (x_left, x_right, z_bottom, z_top)
     tbins = (bins_x0, bins_z0, inv_hx, inv_hz)
     n_spots = x_start.shape[0]
     for k in range(n_spots):
         if has_tracers and k % sample_interval == 0:
-            updates += move_tracers_box3d(parts, part_spots, n_parts, influence, tracers, cells,
+            updates += move_tracers_box3d(parts, part_ids, n_parts, influence, tracers, cells,
                                           box, tsums, tbins)
             n_parts = 0
             record_sample_3d(samples, k // sample_interval, tx, ty, tz)
@@ -78,10 +78,11 @@ def walk_closed_box(rng, x_start, z_start, burn_in, steps, substeps, step,
                 sums[ix, iz, 2] += sy
                 sums[ix, iz, 3] += pz * sz
                 if has_tracers:
-                    n_parts = buffer_part(parts, part_spots, n_parts, mx, (y + 0.5 * sy) % length,
-                                          mz, px * sx, sy, pz * sz, k)
+                    n_parts = buffer_credit(parts, part_ids, n_parts,
+                                            (mx, (y + 0.5 * sy) % length, mz, px * sx, sy,
+                                             pz * sz), t, k)
                     if n_parts == parts.shape[0]:
-                        updates += move_tracers_box3d(parts, part_spots, n_parts, influence,
+                        updates += move_tracers_box3d(parts, part_ids, n_parts, influence,
                                                       tracers, cells, box, tsums, tbins)
                         n_parts = 0
             x, _ = reflect_into(x + sx, x_left, x_right)
@@ -89,7 +90,7 @@ def walk_closed_box(rng, x_start, z_start, burn_in, steps, substeps, step,
             if has_tracers:
                 y = (y + sy) % length
     if has_tracers:
-        updates += move_tracers_box3d(parts, part_spots, n_parts, influence, tracers, cells, box,
+        updates += move_tracers_box3d(parts, part_ids, n_parts, influence, tracers, cells, box,
                                       tsums, tbins)
         record_sample_3d(samples, (n_spots + sample_interval - 1) // sample_interval, tx, ty,
                          tz)
