@@ -126,8 +126,8 @@ def measure_walk(kind: str, rule: str, spots: int, repeats: int) -> dict:
     steps = {}
     for k in range(repeats):
         t = time.perf_counter()
-        steps["numba"] = steps["rng_bound"] = _work(geometry.counters(
-            geometry.walk(np.random.default_rng(k), spots)))
+        steps["numba"] = steps["rng_bound"] = _work(
+            geometry.walk(np.random.default_rng(k), spots).counters())
         best["numba"] = min(best["numba"], time.perf_counter() - t)
         if reference is not None:
             t = time.perf_counter()
@@ -138,8 +138,8 @@ def measure_walk(kind: str, rule: str, spots: int, repeats: int) -> dict:
         best["rng_bound"] = min(best["rng_bound"], time.perf_counter() - t)
     rates = {name: steps[name] / best[name] for name in best}
     return {"geometry": kind, "rule": rule, "spots": spots,
-            "unit": "walk parts" if "walk_parts" in geometry.counters(
-                geometry.walk(np.random.default_rng(0), 1)) else "spot-steps",
+            "unit": "walk parts" if "walk_parts" in geometry.walk(
+                np.random.default_rng(0), 1).counters() else "spot-steps",
             "spot_steps_per_second": rates,
             "numba_over_numpy": rates["numba"] / rates["numpy"] if reference else None,
             "rng_bound_over_numba": rates["rng_bound"] / rates["numba"]}

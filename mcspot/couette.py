@@ -179,14 +179,6 @@ class Couette:
         ro = self.outer_radius
         return tr.tracer_arguments(t, tx, ty, (-ro, ro, -ro, ro), self.grid.shape, n_spots)
 
-    @staticmethod
-    def realization_scalars(sums) -> dict[str, float]:
-        return {}
-
-    @staticmethod
-    def counters(sums: ClosedCellSums) -> dict[str, int]:
-        return sums.counters()
-
     def fields(self, sums: ClosedCellSums) -> dict[str, np.ndarray]:
         scale = self.area / (sums.steps * self.grid.bin_areas)
         velocity = -scale / self.wall_speed

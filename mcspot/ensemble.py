@@ -77,9 +77,9 @@ def run_realization(cfg: Config, index: int) -> Realization:
     rng = np.random.default_rng(realization_seed(cfg.run.seed, index))
     sums = geometry.walk(rng, cfg.run.spots)
     tracers = getattr(sums, "tracers", None) if index == cfg.run.first_realization else None
-    return Realization(index, geometry.fields(sums), sums.occupancy, geometry.counters(sums),
-                       time.perf_counter() - start, cfg.run.seed, tracers,
-                       geometry.realization_scalars(sums))
+    scalars = getattr(geometry, "realization_scalars", lambda _: {})(sums)
+    return Realization(index, geometry.fields(sums), sums.occupancy, sums.counters(),
+                       time.perf_counter() - start, cfg.run.seed, tracers, scalars)
 
 
 @contextlib.contextmanager

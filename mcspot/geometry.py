@@ -5,9 +5,11 @@ A geometry is built from a ``Config`` (``from_config``) and offers:
 - ``FIELDS``: field name → (units, description) of what it estimates;
 - ``describe()``: one line for the run banner;
 - ``grid``: the bins (``mcspot.grid.Grid``);
-- ``walk(rng, n_spots)``: one realization's kernel sums, with ``occupancy`` (credits per bin);
-- ``counters(sums)``: whole-number tallies (``spot_steps`` among them), summed over realizations;
-- ``realization_scalars(sums)``: numbers kept per realization (name → float, e.g. b_p);
+- ``walk(rng, n_spots)``: one realization's kernel sums, with ``occupancy`` (credits per bin)
+  and ``counters()``: whole-number tallies (``spot_steps`` among them), summed over
+  realizations;
+- optionally ``realization_scalars(sums)``: numbers kept per realization (name → float,
+  e.g. b_p; none without it);
 - ``fields(sums)``: that realization's estimate of each of ``FIELDS``;
 - ``continuum(refine)``: (continuum fields on ``grid``, refinement used);
 - ``NUISANCE`` and ``nuisance_response(refine)``: the name of the one constant the continuum

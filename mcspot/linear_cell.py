@@ -208,14 +208,6 @@ class LinearSplitBottom:
         return tr.tracer_arguments_3d(t, tx, ty, tz, y, (g.x_lo, g.x_hi, g.z_lo, g.z_hi),
                                       self.tracer_length, g.shape, n_spots)
 
-    @staticmethod
-    def realization_scalars(sums) -> dict[str, float]:
-        return {}
-
-    @staticmethod
-    def counters(sums: ClosedCellSums) -> dict[str, int]:
-        return sums.counters()
-
     def fields(self, sums: ClosedCellSums) -> dict[str, np.ndarray]:
         scale = self.grid.nx * self.grid.nz / sums.steps        # mean density 1, equal bins
         out = {"spot_density": scale * sums.occupancy,

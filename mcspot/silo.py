@@ -46,6 +46,16 @@ class RealizationSums:
     steps: int
     tracers: TracerRun | None = None
 
+    def counters(self) -> dict[str, int]:
+        """Whole-number tallies of the realization, summed over the ensemble."""
+        out = {"spots": self.injected, "spots_exited": self.exited,
+               "spots_stuck": self.stuck, "spot_steps": self.steps}
+        if self.tracers is not None:
+            t = self.tracers
+            out.update(tracers=len(t.exit_step), tracers_discharged=int((t.exit_step >= 0).sum()),
+                       tracer_updates=t.updates)
+        return out
+
 
 @dataclass(frozen=True)
 class Silo:
@@ -120,17 +130,6 @@ class Silo:
                                       self.height)
         return tr.tracer_arguments(t, tx, tz, (self.x_left, self.x_right, 0.0, self.height),
                                    self.grid.shape, n_spots, bin_anchors=True)
-
-    @staticmethod
-    def counters(sums: RealizationSums) -> dict[str, int]:
-        """Whole-number tallies of one realization, summed over the ensemble."""
-        out = {"spots": sums.injected, "spots_exited": sums.exited,
-               "spots_stuck": sums.stuck, "spot_steps": sums.steps}
-        if sums.tracers is not None:
-            t = sums.tracers
-            out.update(tracers=len(t.exit_step), tracers_discharged=int((t.exit_step >= 0).sum()),
-                       tracer_updates=t.updates)
-        return out
 
     def fields(self, sums: RealizationSums) -> dict[str, np.ndarray]:
         """Per-realization estimates of the FIELDS from the kernel's sums."""

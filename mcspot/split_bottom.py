@@ -71,6 +71,10 @@ class SplitBottomSums:
     steps: int
     substeps: int
 
+    def counters(self) -> dict[str, int]:
+        return {"spots": self.injected, "spots_exited": self.exited, "spots_stuck": self.stuck,
+                "spot_steps": self.steps, "walk_parts": self.steps * self.substeps}
+
 
 def crossing_steps(height: float, step: float, vertical_drift: float) -> tuple[float, float]:
     """Mean and standard deviation of the spot steps a spot needs to rise through the
@@ -339,15 +343,6 @@ class SplitBottom:
             g.x_lo, g.hx, g.hz, sums, self.max_steps)
         return SplitBottomSums(sums[..., 0], sums[..., 1:], n_spots, exited, stuck, steps,
                                self.substeps)
-
-    @staticmethod
-    def realization_scalars(sums) -> dict[str, float]:
-        return {}
-
-    @staticmethod
-    def counters(sums: SplitBottomSums) -> dict[str, int]:
-        return {"spots": sums.injected, "spots_exited": sums.exited, "spots_stuck": sums.stuck,
-                "spot_steps": sums.steps, "walk_parts": sums.steps * sums.substeps}
 
     @property
     def bin_volumes(self) -> np.ndarray:

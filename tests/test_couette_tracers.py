@@ -229,7 +229,7 @@ def test_no_couette_tracers_by_default_and_same_walk():
     assert {"tracer_velocity_r", "tracer_velocity_theta"} <= set(with_tracers.FIELDS)
     a = plain.walk(np.random.default_rng(2), 30)
     b = with_tracers.walk(np.random.default_rng(2), 30)
-    assert a.tracers is None and "tracers" not in plain.counters(a)
+    assert a.tracers is None and "tracers" not in a.counters()
     assert b.tracers.updates > 0 and len(b.tracers.exit_step) == 100
 
 

@@ -181,8 +181,8 @@ def test_tracers_conserved_and_inside_walls(initial):
     gone = t.exit_step >= 0
     assert gone.sum() > 100                       # the silo drains
     assert np.all(np.isnan(final[gone])) and np.all(np.isfinite(final[~gone]))
-    assert geometry.counters(sums)["tracers"] == 1000
-    assert geometry.counters(sums)["tracers_discharged"] == gone.sum()
+    assert sums.counters()["tracers"] == 1000
+    assert sums.counters()["tracers_discharged"] == gone.sum()
     assert np.all((t.exit_step[gone] >= 1) & (t.exit_step[gone] <= sums.steps))
     # a discharged tracer stays discharged: NaN in every sample after it first is
     first_nan = np.argmax(np.isnan(t.samples[:, :, 0]), axis=0)

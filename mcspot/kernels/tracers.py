@@ -266,6 +266,14 @@ def anchor_at(i, x, z, spot, anchor):
 
 
 @inline_kernel
+def credit_buffer(has_tracers, width):
+    """A walk's empty buffer of credited steps: (credits, CREDIT_BUFFER × ``width``; their
+    ids, CREDIT_BUFFER × 2), of no rows without tracers."""
+    rows = CREDIT_BUFFER if has_tracers else 0
+    return np.empty((rows, width)), np.empty((rows, 2), dtype=np.int64)
+
+
+@inline_kernel
 def buffer_credit(credits, credit_ids, n, values, step_index, spot):
     """Credit n of a walk's buffer: ``values`` (the credit point, then ΔR) into credits[n],
     (the walk's global step ``step_index``, spot ``spot``) into credit_ids[n]. Returns

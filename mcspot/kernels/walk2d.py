@@ -15,7 +15,7 @@ import numpy as np
 from .jit import kernel
 from .fold import bin_index, reflect_into
 from .steps import drift_direction, seed_rule_step
-from .tracers import (CREDIT_BUFFER, SortedCells, buffer_credit, move_tracers, record_sample,
+from .tracers import (SortedCells, buffer_credit, credit_buffer, move_tracers, record_sample,
                       sync_positions)
 
 
@@ -105,8 +105,7 @@ def walk_box(rng, n_spots, step,
     tx, tz, exit_step, _ = tracers
     has_tracers = tx.shape[0] > 0
     updates = 0
-    credits = np.empty((CREDIT_BUFFER if has_tracers else 0, 4))
-    credit_ids = np.empty((credits.shape[0], 2), dtype=np.int64)
+    credits, credit_ids = credit_buffer(has_tracers, 4)
     n_credits = 0
     box = (x_left, x_right, z_bottom, z_top, inject_lo, inject_hi)
     tbins = (bins_x0, bins_z0, inv_hx, inv_hz)

@@ -13,7 +13,7 @@ same way, with the radial component flipped.
 import numpy as np
 
 from .jit import kernel
-from .tracers import (CREDIT_BUFFER, buffer_credit, move_tracers_annulus, polar_bin,
+from .tracers import (buffer_credit, credit_buffer, move_tracers_annulus, polar_bin,
                       record_sample, sync_positions)
 from .steps import (mcp_drift_direction, seed_rule_moments, seed_rule_step, slipline_choice,
                     slipline_moments_from_choice, slipline_step_from_choice, slipline_substep)
@@ -84,8 +84,7 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
     tx, ty, exit_step, _ = tracers
     has_tracers = tx.shape[0] > 0
     updates = 0
-    credits = np.empty((CREDIT_BUFFER if has_tracers else 0, 4))
-    credit_ids = np.empty((credits.shape[0], 2), dtype=np.int64)
+    credits, credit_ids = credit_buffer(has_tracers, 4)
     n_credits = 0
     walls = (r_in, r_out)
     tbins = (bins_r0, inv_hr, bins_htheta)

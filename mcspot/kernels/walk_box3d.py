@@ -12,7 +12,7 @@ import numpy as np
 from .jit import kernel
 from .steps import linear_cell_drift, seed_rule_step
 from .fold import bin_index, reflect_into
-from .tracers import CREDIT_BUFFER, buffer_credit
+from .tracers import buffer_credit, credit_buffer
 from .tracers3d import move_tracers_box3d, record_sample_3d
 
 
@@ -46,8 +46,7 @@ def walk_closed_box(rng, x_start, z_start, burn_in, steps, substeps, step,
     has_tracers = tx.shape[0] > 0
     length = cells[6][5]
     updates = 0
-    parts = np.empty((CREDIT_BUFFER if has_tracers else 0, 6))
-    part_ids = np.empty((parts.shape[0], 2), dtype=np.int64)
+    parts, part_ids = credit_buffer(has_tracers, 6)
     n_parts = 0
     box = (x_left, x_right, z_bottom, z_top)
     tbins = (bins_x0, bins_z0, inv_hx, inv_hz)
