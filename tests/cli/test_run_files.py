@@ -1,0 +1,76 @@
+"""Every run file, at its smoke settings: the run succeeds, and its datasets are pinned.
+
+The checksums were taken before the package was reorganised into layers (issue "One
+geometry, one place"): the same settings and seed must give the same result file, every
+dataset and every attribute bit for bit, but for the time stamp and the timings. A change
+that alters results on purpose re-takes them and says why in its commit.
+"""
+from __future__ import annotations
+
+import hashlib
+
+import h5py
+import numpy as np
+import pytest
+
+SMOKE = {
+    "silo.toml": ["run.realizations=3", "run.spots=20000"],
+    "silo_tracers.toml": ["run.realizations=2", "run.spots=1000"],
+    "silo_tracers_scale.toml": ["run.realizations=2", "run.spots=2000", "tracers.count=5000"],
+    "couette.toml": ["run.realizations=2", "run.spots=200", "couette.steps=50"],
+    "couette_slipline.toml": ["run.realizations=2", "run.spots=50", "couette.steps=20"],
+    "couette_tracers.toml": ["run.realizations=2", "run.spots=100", "couette.steps=50"],
+    "linear_split_bottom.toml": ["run.realizations=2", "run.spots=200", "linear.steps=50"],
+    "linear_tracers.toml": ["run.realizations=2", "run.spots=100", "linear.steps=50"],
+    "split_bottom.toml": ["run.realizations=2", "run.spots=200"],
+    "split_bottom_slipline.toml": ["run.realizations=2", "run.spots=100"],
+}
+PINNED = {
+    "silo.toml": "e46ee30673ccf99fbb4e47926e479c03dbde197d74f9af7feb8c7af0fa414276",
+    "silo_tracers.toml": "d9f819b4a9fe8485e4ddba17d6f09f637ec232536719b1d5bc8cd1833f269720",
+    "silo_tracers_scale.toml": "3975fbc9e469c7ff28f1f9c20b97edd65e141672c197a7418a84c7ae69ae23cc",
+    "couette.toml": "6ec5ca3aacc67aa4d5afe67043532dbd099b441b792ad5fbddaa1087cbdb8074",
+    "couette_slipline.toml": "05a89131af8126cb906c88f5a9f3f65bcfef8c8232fab551cc49a24318d56a55",
+    "couette_tracers.toml": "11dfe7dafeeb8a385b88606f36aa5cd18e7ff54e03a218cdef1042360701a612",
+    "linear_split_bottom.toml": "43c85f336ef603ced1707a97e65688710fa09415cb97ef74a074ab30af99812c",
+    "linear_tracers.toml": "613c6ed15b607806e2dd788f6009466c3ed543afb3923ae72a1c3a75fc99c22a",
+    "split_bottom.toml": "11c44768b33dcd4c9cd42fd6b028818fe631ae3197466d3a0b1e2e039d436413",
+    "split_bottom_slipline.toml": "4f1ed450b1db56839ce20d179b8de1a7ce17263c5ea54155df354f16dcc22d14",
+}
+# attributes that change from run to run
+EXEMPT = {"created", "compute_seconds", "wall_seconds", "figure_of_merit"}
+
+
+def result_digest(path) -> str:
+    """SHA-256 over every dataset (name, dtype, shape, bytes) and every attribute but the
+    EXEMPT ones, in HDF5's name order."""
+    h = hashlib.sha256()
+    with h5py.File(path) as f:
+        def dataset(name, obj):
+            h.update(name.encode())
+            if isinstance(obj, h5py.Dataset):
+                a = obj[()]
+                h.update(str(a.dtype).encode())
+                h.update(str(a.shape).encode())
+                h.update(np.ascontiguousarray(a).tobytes())
+
+        def attributes(name, obj):
+            for key in sorted(obj.attrs):
+                if key not in EXEMPT:
+                    h.update(f"{name}@{key}={obj.attrs[key]!r}".encode())
+        f.visititems(dataset)
+        attributes("/", f)
+        f.visititems(attributes)
+    return h.hexdigest()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(SMOKE))
+def test_run_file_datasets_are_pinned(name, run_cli, repo, tmp_path):
+    out = tmp_path / "out.h5"
+    args = ["run", f"{repo}/runs/{name}", "-o", str(out), "--no-figure", "-q", "--workers", "1"]
+    for setting in SMOKE[name]:
+        args += ["--set", setting]
+    p = run_cli(*args)
+    assert p.returncode == 0, p.stderr
+    assert result_digest(out) == PINNED[name]
