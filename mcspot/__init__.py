@@ -1,9 +1,5 @@
 """mcspot: Monte Carlo simulation of the spot model of dense granular flow."""
-from importlib.metadata import PackageNotFoundError, version
+from ._version import SCHEMA_VERSION, __version__
+from . import geometries  # noqa: F401  (registers every geometry)
 
-try:
-    __version__ = version("mcspot")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0+unknown"
-
-SCHEMA_VERSION = 1
+__all__ = ["__version__", "SCHEMA_VERSION"]

@@ -1,14 +1,14 @@
 """``mcspot bench``: throughput measured side by side in one process.
 
-- Spot-steps (walk parts, where a step is taken in parts) per second of each walk kernel
-  listed in ``WALKS``: the silo's seed rule, the Couette cell's seed and slip-line rules
-  with their stress-field lookup, and the linear split-bottom cell's 3D walk; each beside its plain-NumPy reference
-  (``mcspot.reference``) and a loop that only draws the same random numbers
-  (``mcspot.kernels.bench``), as ratios.
-- Tracer updates per second of the silo walk with tracers (sorted cells), beside the
-  plain-NumPy tracer walk (``mcspot.reference.walk_box_tracers``: the same walk one spot at
-  a time, every tracer's distance computed at every step), and the time the tracers add to
-  the plain walk.
+- Spot-steps (walk parts, where a step is taken in parts) per second of each walk that the
+  registered geometries list (``bench_walks()``): the silo's seed rule, the Couette cell's
+  seed and slip-line rules with their stress-field lookup, the 3D walks of the linear and
+  cylindrical split-bottom cells; each beside its plain-NumPy reference and a loop that
+  only draws the same random numbers (``mcspot.kernels.bench``), as ratios.
+- Tracer updates per second of each geometry's walk with tracers that has a tracer bench
+  (the silo: sorted cells), beside its plain-NumPy tracer walk (the silo's
+  ``physics.reference.walk_box_tracers``: the same walk one spot at a time, every tracer's
+  distance computed at every step), and the time the tracers add to the plain walk.
 - Realizations per second with 1 and 2 workers of the process pool (and of dask with
   ``dask=True``), interleaved, and the speed-up.
 
@@ -23,76 +23,14 @@ import time
 
 import numpy as np
 
-from . import config
-from .ensemble import run_ensemble, warm_up
-from .executors import make_executor
-from .geometry import make_geometry
-from .kernels.bench import draw_like_annulus_walk, draw_like_box_walk
-from .tracers import initial_positions
-from .reference import walk_annulus as numpy_annulus_walk
-from .reference import walk_closed_box as numpy_box_walk
-from .reference import walk_box_seed_rule as numpy_walk
-from .reference import walk_split_bottom as numpy_split_bottom_walk
-from .reference import walk_box_tracers as numpy_tracer_walk
+from . import config, registry
+from .engine.ensemble import run_ensemble, warm_up
+from .engine.executors import make_executor
+from .geometries import make_geometry
 
 
 def _load() -> float:
     return os.getloadavg()[0]
-
-
-# every walk rule in every geometry that bench measures: (settings for ``config.load``,
-# spots as a fraction of the silo's, so that each walk takes a similar time)
-COUETTE = ["geometry.kind=couette", "couette.burn_in=0", "couette.steps=50", "walk.substeps=16",
-           "grid.spacing=0.5"]
-WALKS = {("silo", "seed"): ([], 1.0),
-         ("couette", "seed"): (COUETTE, 1 / 300),
-         ("couette", "slipline"): (COUETTE + ["walk.rule=slipline"], 1 / 300),
-         ("linear_split_bottom", "seed"): (["linear.burn_in=0", "linear.steps=50"], 1 / 300),
-         ("split_bottom", "seed"): (["geometry.split_radius=60", "geometry.outer_radius=80",
-                                     "geometry.height=24", "geometry.ring_boundary=split",
-                                     "walk.substeps=16"], 1 / 100)}
-
-
-def _silo_seed_numpy(geometry, rng, spots) -> int:
-    out = numpy_walk(rng, spots, geometry.step, (0.0, 1.0), geometry.x_left, geometry.x_right,
-                     0.0, geometry.height, geometry.orifice_lo, geometry.orifice_hi,
-                     geometry.grid, geometry.max_steps)
-    return out[5]
-
-
-def _couette_numpy(geometry, rng, spots) -> int:
-    x, y = geometry.initial_positions(rng, spots)
-    table, r0, dr = geometry.step_table
-    _, steps = numpy_annulus_walk(rng, geometry.rule, x, y, geometry.burn_in, geometry.steps,
-                                  geometry.substeps, geometry.step, geometry.backward,
-                                  geometry.inner_radius, geometry.outer_radius, table, r0, dr,
-                                  geometry.grid)
-    return steps * geometry.substeps
-
-
-def _linear_numpy(geometry, rng, spots) -> int:
-    x, z = geometry.initial_positions(rng, spots)
-    table, x0, dx = geometry.drift_table
-    g = geometry.grid
-    _, steps = numpy_box_walk(rng, x, z, geometry.burn_in, geometry.steps, geometry.substeps,
-                              geometry.step, g.x_lo, g.x_hi, g.z_lo, g.z_hi, table, x0, dx, g)
-    return steps * geometry.substeps
-
-
-def _split_bottom_numpy(geometry, rng, spots) -> int:
-    table, du = geometry.ring_table
-    _, _, steps = numpy_split_bottom_walk(
-        rng, np.full(spots, geometry.split_radius), geometry.substeps, geometry.step,
-        geometry.vertical_drift, geometry.inner_radius, geometry.outer_radius, geometry.height,
-        table, du, geometry.boundary, geometry.boundary_dz, geometry.grid, geometry.max_steps)
-    return steps * geometry.substeps
-
-
-# the plain-NumPy reference of a walk: (geometry, rng, spots) -> work units (steps or parts)
-REFERENCES = {("silo", "seed"): _silo_seed_numpy, ("couette", "seed"): _couette_numpy,
-              ("couette", "slipline"): _couette_numpy,
-              ("linear_split_bottom", "seed"): _linear_numpy,
-              ("split_bottom", "seed"): _split_bottom_numpy}
 
 
 def _work(counters) -> int:
@@ -100,28 +38,37 @@ def _work(counters) -> int:
     return counters.get("walk_parts", counters["spot_steps"])
 
 
-def _rng_bound(kind, rule, rng, spots, work) -> None:
-    """Draw what the walk draws: a uniform per spot and two normals per step (silo); two
-    normals (seed rule) or two uniforms (slip-line rule) per part (Couette)."""
-    if kind == "silo":
-        draw_like_box_walk(rng, spots, work)
-    elif kind in ("linear_split_bottom", "split_bottom"):
-        # three normals a part: two per part, then two per pair of parts
-        draw_like_annulus_walk(rng, work, True)
-        draw_like_annulus_walk(rng, (work + 1) // 2, True)
-    else:
-        draw_like_annulus_walk(rng, work, rule == "seed")
+def bench_tracers() -> list[tuple[str, object]]:
+    """The tracer benches of the registered geometries that have one: (kind, BenchTracers)."""
+    out = []
+    for kind in registry.kinds():
+        cfg = config.load(assignments=[f"geometry.kind={kind}"])
+        bench = make_geometry(cfg).bench_tracers()
+        if bench is not None:
+            out.append((kind, bench))
+    return out
 
 
-def measure_walk(kind: str, rule: str, spots: int, repeats: int) -> dict:
-    """One walk rule in one geometry: numba kernel, NumPy reference, RNG-only bound."""
-    settings, share = WALKS[(kind, rule)]
-    cfg = config.load(assignments=[f"geometry.kind={kind}", f"walk.rule={rule}", *settings])
-    spots = max(1, int(spots * share))
+def bench_walks() -> list[tuple[str, object]]:
+    """Every walk of every registered geometry: (kind, ``BenchWalk``)."""
+    out = []
+    for kind in registry.kinds():
+        cfg = config.load(assignments=[f"geometry.kind={kind}"])
+        out += [(kind, walk) for walk in make_geometry(cfg).bench_walks()]
+    return out
+
+
+def measure_walk(kind: str, walk, spots: int, repeats: int) -> dict:
+    """One walk rule in one geometry (``walk``, a ``BenchWalk``): numba kernel, NumPy
+    reference, RNG-only bound."""
+    rule = walk.rule
+    cfg = config.load(assignments=[f"geometry.kind={kind}", f"walk.rule={rule}",
+                                   *walk.settings])
+    spots = max(1, int(spots * walk.share))
     geometry = make_geometry(cfg)
-    reference = REFERENCES.get((kind, rule))
+    reference = walk.reference
     geometry.walk(np.random.default_rng(0), 10)                   # compile
-    _rng_bound(kind, rule, np.random.default_rng(0), 10, 10)
+    walk.rng_bound(np.random.default_rng(0), 10, 10)
     best = {"numba": np.inf, "rng_bound": np.inf, **({"numpy": np.inf} if reference else {})}
     steps = {}
     for k in range(repeats):
@@ -134,7 +81,7 @@ def measure_walk(kind: str, rule: str, spots: int, repeats: int) -> dict:
             steps["numpy"] = reference(geometry, np.random.default_rng(k), spots)
             best["numpy"] = min(best["numpy"], time.perf_counter() - t)
         t = time.perf_counter()
-        _rng_bound(kind, rule, np.random.default_rng(k), spots, steps["numba"])
+        walk.rng_bound(np.random.default_rng(k), spots, steps["numba"])
         best["rng_bound"] = min(best["rng_bound"], time.perf_counter() - t)
     rates = {name: steps[name] / best[name] for name in best}
     return {"geometry": kind, "rule": rule, "spots": spots,
@@ -145,17 +92,13 @@ def measure_walk(kind: str, rule: str, spots: int, repeats: int) -> dict:
             "rng_bound_over_numba": rates["rng_bound"] / rates["numba"]}
 
 
-# the tracer bench: the default silo full of tracer grains at the packing fraction; the
-# default 4000 spots drain about a seventh of it
-TRACERS = ["tracers.packing_fraction=0.8", "run.spots=100000", "tracers.sample_interval=1000"]
-
-
-def measure_tracers(spots: int, repeats: int) -> dict:
-    """Tracer updates per second: the numba walk with tracers, the NumPy reference, and the
-    same numba walk without tracers (the walk's own share of the time)."""
-    cfg = config.load(assignments=TRACERS)
+def measure_tracers(kind: str, bench, spots: int, repeats: int) -> dict:
+    """Tracer updates per second of a geometry's walk with tracers (``bench``, a
+    ``BenchTracers``): the numba walk, its NumPy reference, and the same numba walk without
+    tracers (the walk's own share of the time)."""
+    cfg = config.load(assignments=[f"geometry.kind={kind}", *bench.settings])
     with_tracers = make_geometry(cfg)
-    plain = make_geometry(cfg.replace(tracers={"packing_fraction": 0.0}))
+    plain = make_geometry(cfg.replace(tracers={"packing_fraction": 0.0, "count": 0}))
     ref_spots = max(1, spots // 100)
     with_tracers.walk(np.random.default_rng(0), 2)                  # compile
     plain.walk(np.random.default_rng(0), 2)
@@ -169,18 +112,14 @@ def measure_tracers(spots: int, repeats: int) -> dict:
         t = time.perf_counter()
         plain.walk(np.random.default_rng(k), spots)
         best["walk_only"] = min(best["walk_only"], time.perf_counter() - t)
-        g, t_setup = with_tracers, with_tracers.tracers
-        tx, tz = initial_positions(np.random.default_rng(k), t_setup.count, t_setup.initial,
-                                   g.x_left, g.x_right, g.height)
         t = time.perf_counter()
-        updates["numpy"], _, _ = numpy_tracer_walk(
-            np.random.default_rng(k), ref_spots, g.step, g.x_left, g.x_right, g.height,
-            g.orifice_lo, g.orifice_hi, tx, tz, t_setup.influence, g.max_steps)
+        updates["numpy"] = bench.reference(with_tracers, np.random.default_rng(k), ref_spots)
         best["numpy"] = min(best["numpy"], time.perf_counter() - t)
     numba = updates["numba"] / best["numba"]
     numpy = updates["numpy"] / best["numpy"]
     tracer_part = best["numba"] - best["walk_only"]
-    return {"tracers": with_tracers.tracers.count, "spots": spots, "numpy_spots": ref_spots,
+    return {"geometry": kind, "tracers": with_tracers.tracers.count, "spots": spots,
+            "numpy_spots": ref_spots,
             "updates_per_second": {"numba": numba, "numpy": numpy,
                                    "numba_tracer_part": (updates["numba"] / tracer_part
                                                          if tracer_part > 0 else None)},
@@ -198,11 +137,11 @@ def measure_scaling(spots: int, realizations: int, repeats: int, kinds=("process
     best = dict.fromkeys(executors, np.inf)
     try:
         for executor in executors.values():
-            run_ensemble(cfg.replace(run={"realizations": 2}), executor=executor)
+            run_ensemble(cfg.replace(run={"realizations": 2}), executor)
         for _ in range(repeats):
             for key, executor in executors.items():
                 t = time.perf_counter()
-                run_ensemble(cfg, executor=executor)
+                run_ensemble(cfg, executor)
                 best[key] = min(best[key], time.perf_counter() - t)
     finally:
         for executor in executors.values():
@@ -217,13 +156,14 @@ def measure_scaling(spots: int, realizations: int, repeats: int, kinds=("process
 def measure(spots: int = 400_000, repeats: int = 3, realizations: int = 8,
             dask: bool = False) -> dict:
     load_before = _load()
-    walks = [measure_walk(kind, rule, spots, repeats) for kind, rule in WALKS]
+    walks = [measure_walk(kind, walk, spots, repeats) for kind, walk in bench_walks()]
     scaling = measure_scaling(spots, realizations, repeats,
                               ("processes", "dask") if dask else ("processes",))
     return {"machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
             "cores": os.cpu_count(), "load_average_1min": [load_before, _load()],
             "repeats": repeats, "walks": walks,
-            "tracers": measure_tracers(max(1, spots // 100), repeats),
+            "tracers": [measure_tracers(kind, bench, max(1, spots // 100), repeats)
+                        for kind, bench in bench_tracers()],
             "scaling": scaling}
 
 
@@ -241,18 +181,18 @@ def format_bench(r: dict) -> str:
                   f"  {'plain-NumPy reference':<34}{'none':>15}",
                   f"  {'RNG-only loop (same draws)':<34}{rates['rng_bound'] / 1e6:>15.1f}  "
                   f"kernel takes {w['rng_bound_over_numba']:.2f}x its time"]
-    t = r["tracers"]
-    rates = t["updates_per_second"]
-    part = rates["numba_tracer_part"]
-    lines += [f"tracers: silo, {t['tracers']} tracers, one core, {t['spots']} spots "
-              f"({t['numpy_spots']} for NumPy)",
-              f"  {'implementation':<34}{'M updates/s':>15}  ratio",
-              f"  {'numba walk with sorted cells':<34}{rates['numba'] / 1e6:>15.2f}  1",
-              f"  {'plain-NumPy reference':<34}{rates['numpy'] / 1e6:>15.2f}  "
-              f"kernel is {t['numba_over_numpy']:.0f}x faster",
-              f"  tracer updates take {100 * t['tracer_share_of_time']:.0f} % of the walk's time"
-              + (f"; counting that share only, {part / 1e6:.1f} M updates/s" if part else "")
-              + f" (target {t['target_per_core'] / 1e6:.0f} M)"]
+    for t in r["tracers"]:
+        rates = t["updates_per_second"]
+        part = rates["numba_tracer_part"]
+        lines += [f"tracers: {t['geometry']}, {t['tracers']} tracers, one core, {t['spots']} "
+                  f"spots ({t['numpy_spots']} for NumPy)",
+                  f"  {'implementation':<34}{'M updates/s':>15}  ratio",
+                  f"  {'numba walk with sorted cells':<34}{rates['numba'] / 1e6:>15.2f}  1",
+                  f"  {'plain-NumPy reference':<34}{rates['numpy'] / 1e6:>15.2f}  "
+                  f"kernel is {t['numba_over_numpy']:.0f}x faster",
+                  f"  tracer updates take {100 * t['tracer_share_of_time']:.0f} % of the walk's "
+                  f"time" + (f"; counting that share only, {part / 1e6:.1f} M updates/s"
+                             if part else "") + f" (target {t['target_per_core'] / 1e6:.0f} M)"]
     s = r["scaling"]
     lines.append(f"scaling: default silo, {s['realizations']} realizations x {s['spots']} spots")
     for kind in ("processes", "dask"):

@@ -15,9 +15,9 @@ import sys
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from .config import ConfigError
-from .io import ResultFileError, read_result
+from .io.results import ResultFileError, read_result
 
 EXIT_DISAGREE = 1
 EXIT_INPUT = 2
@@ -43,6 +43,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--set", dest="assignments", action="append", default=[],
                    metavar="SECTION.KEY=VALUE", help="override one setting (repeatable)")
     r.add_argument("--no-figure", action="store_true", help="do not write the PNG figure")
+    r.add_argument("--quick", action="store_true", help="the run file's [smoke] settings on "
+                   "top (a few seconds: to try a run file, or test it)")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     r.add_argument("--overwrite", action="store_true", help="replace an existing result")
     r.add_argument("--resume", metavar="OUT.h5", help="continue an incomplete run (or a sweep "
@@ -86,11 +88,6 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("result")
     i.add_argument("--json", action="store_true", help="machine-readable output")
     return p
-
-
-def _figure_path(result_path: str) -> str:
-    root, ext = os.path.splitext(result_path)
-    return (root if ext in (".h5", ".hdf5") else result_path) + ".png"
 
 
 class _Progress:
@@ -141,20 +138,18 @@ def _target(args) -> dict:
 
 
 def _executor(args, cfg):
-    from .ensemble import resolve_workers
-    from .executors import make_executor
+    from .engine.executors import make_executor, resolve_workers
     workers = min(resolve_workers(cfg.run.workers), cfg.run.realizations)
     return make_executor(args.executor, workers, args.scheduler)
 
 
 def cmd_run(args) -> int:
     from .config import load_raw
-    from .io import read_result
-    from .run import default_output_path
-    from .sweep import expand, is_sweep_folder
+    from .engine.runner import default_output_path
+    from .engine.sweep import expand, is_sweep_folder
 
     if args.resume and (args.run_file or args.output or args.assignments or args.sweep
-                        or args.seed is not None):
+                        or args.seed is not None or args.quick):
         raise ConfigError(f"--resume {args.resume}: takes its settings from the file; only "
                           f"--realizations, --workers, --target-sem and the executor may be given")
     if args.resume and is_sweep_folder(args.resume):
@@ -162,7 +157,7 @@ def cmd_run(args) -> int:
     if args.resume:
         cfg = resume_config_of(read_result(args.resume).config, args)
         return _run_one(args, cfg, args.resume, resume=True)
-    points = expand(load_raw(args.run_file, _run_assignments(args)), args.sweep)
+    points = expand(load_raw(args.run_file, _run_assignments(args), args.quick), args.sweep)
     if len(points) > 1 or args.sweep:
         folder = args.output or os.path.splitext(os.path.basename(args.run_file or "sweep"))[0]
         return _run_sweep(args, folder, points)
@@ -172,7 +167,7 @@ def cmd_run(args) -> int:
 
 def _run_sweep(args, folder, points) -> int:
     """Run the points of a sweep into ``folder`` (``points`` None: resume the sweep there)."""
-    from .sweep import is_sweep_folder, new_index, read_index, write_index
+    from .engine.sweep import is_sweep_folder, new_index, read_index, write_index
     if points is None:
         index = read_index(folder)
     else:
@@ -228,11 +223,11 @@ def resume_config_of(cfg, args):
 
 def _run_one(args, cfg, out, resume=False, executor=None) -> int:
     """Run one configuration to ``out`` and print what the user needs; the exit status."""
-    from .compare import compare, format_comparison
-    from .ensemble import RunFailed, RunInterrupted
-    from .geometry import make_geometry
-    from .plot import plot
-    from .run import run
+    from .analysis.compare import compare, format_comparison
+    from .analysis.figures import figure_path, plot
+    from .engine.ensemble import RunFailed, RunInterrupted
+    from .engine.runner import run
+    from .geometries import make_geometry
 
     own = executor is None
     if own:
@@ -240,7 +235,7 @@ def _run_one(args, cfg, out, resume=False, executor=None) -> int:
     try:
         workers = executor.workers
         geometry = make_geometry(cfg)
-        for text in getattr(geometry, "warnings", lambda: [])():
+        for text in geometry.warnings():
             print(f"mcspot: warning: {text}", file=sys.stderr)
         print(f"mcspot {__version__}: {geometry.describe()}; "
               f"{cfg.run.realizations} realizations x {cfg.run.spots} spots, seed "
@@ -252,8 +247,7 @@ def _run_one(args, cfg, out, resume=False, executor=None) -> int:
         progress = _Progress(cfg.run.realizations, args.quiet, done)
         previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
         try:
-            result = run(cfg, out, progress=progress, executor=executor, resume=resume,
-                         overwrite=args.overwrite)
+            result = run(cfg, out, executor, progress, resume=resume, overwrite=args.overwrite)
         except RunInterrupted as stop:
             progress.close()
             done = stop.result.realizations
@@ -293,7 +287,7 @@ def _run_one(args, cfg, out, resume=False, executor=None) -> int:
               f"figure of merit 1/(rel_err^2 t) = {float(r['figure_of_merit']):.4g} /s")
     print(f"wrote {out}")
     if cfg.output.figure and not args.no_figure:
-        for figure in plot(saved, _figure_path(out)):
+        for figure in plot(saved, figure_path(out)):
             print(f"wrote {figure}")
     if saved.tracers is not None:
         print(tracer_summary(saved, counters))
@@ -302,7 +296,7 @@ def _run_one(args, cfg, out, resume=False, executor=None) -> int:
 
 
 def cmd_compare(args) -> int:
-    from .compare import compare, format_comparison
+    from .analysis.compare import compare, format_comparison
     if args.significance is not None and not 0 < args.significance < 1:
         raise ConfigError(f"--significance {args.significance}: must be a probability in (0, 1)")
     c = compare(read_result(args.result), args.significance)
@@ -311,7 +305,7 @@ def cmd_compare(args) -> int:
 
 
 def cmd_merge(args) -> int:
-    from .merge import merge_files
+    from .engine.merge import merge_files
     merged = merge_files(args.results, args.output, args.overwrite)
     seeds = sorted({seed for seed, _ in merged.keys})
     print(f"merged {len(args.results)} files: {merged.realizations} realizations (seed"
@@ -332,30 +326,21 @@ def cmd_bench(args) -> int:
 
 
 def cmd_plot(args) -> int:
-    from .geometry import make_geometry
-    from .plot import plot, plot_split_bottom_summary
+    from .analysis.figures import figure_path, plot, plot_sweep
+    from .engine.sweep import read_index
     if os.path.isdir(args.result):
-        # a sweep folder of split-bottom runs over the filling height: the summary figure
-        index = os.path.join(args.result, "index.json")
-        if not os.path.exists(index):
+        # a sweep folder: its geometry's summary figure
+        if not os.path.exists(os.path.join(args.result, "index.json")):
             raise ResultFileError(f"{args.result}: a folder, but not a sweep (no index.json)")
-        with open(index) as fh:
-            points = json.load(fh)["points"]
+        points = read_index(args.result)["points"]
         results = [read_result(os.path.join(args.result, p["file"])) for p in points]
-        if not results or any(r.config.geometry.kind != "split_bottom" for r in results):
-            raise ResultFileError(f"{args.result}: the summary figure needs a sweep of "
-                                  f"split_bottom runs")
-        analyses = [make_geometry(r.config).analysis(r.fields, r.continuum) for r in results]
-        unfitted = [r.path for r, a in zip(results, analyses) if "surface_center" not in a]
-        if unfitted:
-            raise ResultFileError(f"{unfitted[0]}: no height with enough measured bins for an "
-                                  f"erf fit; run it longer (--resume) or leave it out")
-        out = args.output or os.path.join(args.result, "split_bottom_summary.png")
-        plot_split_bottom_summary(analyses, out, results[0].config.geometry.outer_radius)
-        print(f"wrote {out}")
+        if not results:
+            raise ResultFileError(f"{args.result}: a sweep without points")
+        out = args.output or os.path.join(args.result, f"{results[0].config.kind}_summary.png")
+        print(f"wrote {plot_sweep(results, out)}")
         return 0
     result = read_result(args.result)
-    for figure in plot(result, args.output or _figure_path(args.result)):
+    for figure in plot(result, args.output or figure_path(args.result)):
         print(f"wrote {figure}")
     return 0
 
@@ -389,7 +374,7 @@ NOTED = ("failure", "failed_realization", "failed_seed", "target", "median_relat
 
 
 def _info(result) -> dict:
-    from .geometry import make_geometry
+    from .geometries import make_geometry
     a = result.attrs
     fields = {}
     for name, f in result.fields.items():

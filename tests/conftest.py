@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mcspot import config
-from mcspot.ensemble import warm_up
+from mcspot.engine.ensemble import warm_up
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

@@ -1,29 +1,30 @@
+from helpers import pooled_ensemble
 """Adaptive stopping (--target-sem) and parameter sweeps (--sweep, lists in run files)."""
 import json
 
 import numpy as np
 
-from mcspot.adaptive import MIN_REALIZATIONS, Target
-from mcspot.ensemble import run_ensemble
-from mcspot.geometry import make_geometry
-from mcspot.io import read_result
-from mcspot.run import run
+from mcspot.engine.adaptive import MIN_REALIZATIONS, Target
+from mcspot.engine.ensemble import run_ensemble
+from mcspot.geometries import make_geometry
+from mcspot.io.results import read_result
+from helpers import pooled_run
 
 
 def test_adaptive_run_stops_at_the_first_realization_below_target(small_cfg, tmp_path,
                                                                   same_ensemble):
     cfg = small_cfg.replace(run={"realizations": 60, "target_field": "velocity_z",
                                  "target_rel_sem": 0.02})
-    run(cfg, tmp_path / "adaptive.h5")
+    pooled_run(cfg, tmp_path / "adaptive.h5")
     saved = read_result(tmp_path / "adaptive.h5")
     n = int(saved.attrs["realizations"])
     assert MIN_REALIZATIONS <= n < 60 and saved.run["target_reached"]
     target = Target(cfg, make_geometry(cfg))
     fixed = small_cfg.replace(run={"realizations": n})
-    assert target(run_ensemble(fixed, workers=1))
-    before = run_ensemble(small_cfg.replace(run={"realizations": n - 1}), workers=1)
+    assert target(pooled_ensemble(fixed, workers=1))
+    before = pooled_ensemble(small_cfg.replace(run={"realizations": n - 1}), workers=1)
     assert n == MIN_REALIZATIONS or not target(before)
-    run(fixed, tmp_path / "fixed.h5")
+    pooled_run(fixed, tmp_path / "fixed.h5")
     same_ensemble(saved, read_result(tmp_path / "fixed.h5"))
     precision = float(saved.run["median_relative_sem"])
     assert precision < 0.02

@@ -11,7 +11,7 @@ import h5py
 import numpy as np
 import pytest
 
-from mcspot.io import read_result
+from mcspot.io.results import read_result
 
 SMALL = ["--set", "geometry.width=30", "--set", "geometry.height=36", "--set",
          "geometry.orifice_width=4", "--set", "spot.step=2", "--set", "grid.spacing=2",

@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 
 from mcspot import config
-from mcspot.continuum import kinematic_velocity_z, segment_overlap, solve_box_fokker_planck
-from mcspot.grid import Grid
-from mcspot.silo import Silo
+from mcspot.physics.continuum import kinematic_velocity_z, segment_overlap, solve_box_fokker_planck
+from mcspot.physics.grid import Grid
+from mcspot.geometries.silo import Silo
 
 
 def test_full_width_source_gives_the_1d_boundary_layer():

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from mcspot import config
-from mcspot.compare import compare
-from mcspot.couette import Couette
-from mcspot.io import read_result
-from mcspot.run import run
-from mcspot.stats import RunningStats
+from mcspot.analysis.compare import compare
+from mcspot.geometries.couette import Couette
+from mcspot.io.results import read_result
+from helpers import pooled_run
+from mcspot.physics.stats import RunningStats
 
 BASE = ["geometry.kind=couette", "geometry.inner_radius=30", "geometry.outer_radius=45",
         "grid.spacing=0.5", "walk.substeps=16", "couette.steps=100", "couette.burn_in=10",
@@ -31,7 +31,7 @@ def ensemble(geometry, seeds, n_spots):
 def seed_rule_result(tmp_path_factory):
     cfg = config.load(assignments=BASE)
     path = tmp_path_factory.mktemp("couette") / "couette.h5"
-    run(cfg, path)
+    pooled_run(cfg, path)
     return read_result(path)
 
 
@@ -163,7 +163,7 @@ def test_slipline_rule_agrees_with_its_continuum(tmp_path):
                                           "run.spots=300", "couette.steps=60",
                                           "compare.min_visits=200"])
     path = tmp_path / "slipline.h5"
-    run(cfg, path)
+    pooled_run(cfg, path)
     c = compare(read_result(path))
     assert all(f.dof >= 5 for f in c.fields), c
     assert c.agree, c
@@ -177,8 +177,8 @@ def test_numpy_reference_agrees_with_annulus_kernel(rule):
     (Bonferroni over bins at a family-wise 1e-3)."""
     from scipy import stats as sps
 
-    from mcspot.cells import ClosedCellSums
-    from mcspot.reference import walk_annulus as numpy_walk
+    from mcspot.geometries.base import ClosedCellSums
+    from mcspot.physics.reference import walk_annulus as numpy_walk
     g = Couette.from_config(config.load(assignments=BASE + [f"walk.rule={rule}",
                                                             "couette.steps=40"]))
     table, r0, dr = g.step_table

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from mcspot import config, kernels
-from mcspot.compare import compare
-from mcspot.ensemble import realization_seed, run_realization
-from mcspot.geometry import make_geometry
-from mcspot.io import read_result
-from mcspot.run import run
-from mcspot.reference import move_tracers_annulus as numpy_move_tracers_annulus
-from mcspot.tracers import Influence, fresh_anchor, initial_positions_annulus, sorted_cells
+from mcspot.analysis.compare import compare
+from mcspot.engine.ensemble import realization_seed, run_realization
+from mcspot.geometries import make_geometry
+from mcspot.io.results import read_result
+from helpers import pooled_run
+from mcspot.physics.reference import move_tracers_annulus as numpy_move_tracers_annulus
+from mcspot.physics.tracers import Influence, fresh_anchor, initial_positions_annulus, sorted_cells
 
 COUETTE = ["geometry.kind=couette", "grid.spacing=1", "couette.burn_in=10", "couette.steps=100",
            "walk.substeps=4", "tracers.initial=random", "run.workers=1", "run.seed=11",
@@ -206,8 +206,8 @@ def test_lattice_and_random_starts_fill_the_annulus():
 def test_couette_tracers_same_for_one_and_two_workers(tmp_path, same_ensemble):
     cfg = _cfg("tracers.count=500", "run.spots=20", "run.realizations=4",
                "tracers.sample_interval=5", "tracers.initial=lattice")
-    run(cfg, tmp_path / "one.h5", workers=1)
-    run(cfg, tmp_path / "two.h5", workers=2)
+    pooled_run(cfg, tmp_path / "one.h5", workers=1)
+    pooled_run(cfg, tmp_path / "two.h5", workers=2)
     a, b = read_result(tmp_path / "one.h5"), read_result(tmp_path / "two.h5")
     same_ensemble(a, b)
     assert np.array_equal(a.tracers["samples"], b.tracers["samples"], equal_nan=True)

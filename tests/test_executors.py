@@ -5,9 +5,10 @@ import signal
 
 import numpy as np
 import pytest
+from helpers import pooled_ensemble
 
-from mcspot.ensemble import RunFailed, run_ensemble
-from mcspot.executors import DaskExecutor, ProcessExecutor, SerialExecutor, make_executor
+from mcspot.engine.ensemble import RunFailed, run_ensemble
+from mcspot.engine.executors import DaskExecutor, ProcessExecutor, SerialExecutor, make_executor
 
 
 @pytest.fixture(scope="module")
@@ -28,10 +29,10 @@ def assert_same(a, b):
 
 def test_dask_local_cluster_gives_the_process_pool_bits(small_cfg, dask_executor):
     assert dask_executor.workers == 2 and dask_executor.cluster is not None
-    serial = run_ensemble(small_cfg, executor=SerialExecutor())
+    serial = run_ensemble(small_cfg, SerialExecutor())
     with ProcessExecutor(2) as pool:
-        pooled = run_ensemble(small_cfg, executor=pool)
-    on_dask = run_ensemble(small_cfg, executor=dask_executor)
+        pooled = run_ensemble(small_cfg, pool)
+    on_dask = run_ensemble(small_cfg, dask_executor)
     assert_same(serial, pooled)
     assert_same(serial, on_dask)
     assert on_dask.keys == [(11, k) for k in range(8)]
@@ -41,8 +42,8 @@ def test_one_executor_serves_several_configurations(small_cfg, dask_executor):
     """A sweep runs its points one after another on the same executor."""
     other = small_cfg.replace(spot={"step": 3.0}, run={"realizations": 4})
     for cfg in (other, small_cfg):
-        assert_same(run_ensemble(cfg, executor=dask_executor),
-                    run_ensemble(cfg, executor=SerialExecutor()))
+        assert_same(run_ensemble(cfg, dask_executor),
+                    run_ensemble(cfg, SerialExecutor()))
 
 
 def test_dask_workers_are_pinned_to_one_thread(dask_executor):
@@ -61,7 +62,7 @@ def test_failed_realization_is_reported_and_the_rest_kept(small_cfg, monkeypatch
     executor = make_executor(kind, 2)      # a dask cluster started now inherits the fault
     try:
         with pytest.raises(RunFailed) as info:
-            run_ensemble(cfg, executor=executor)
+            run_ensemble(cfg, executor)
     finally:
         executor.close()
     failure = info.value.failure
@@ -69,7 +70,7 @@ def test_failed_realization_is_reported_and_the_rest_kept(small_cfg, monkeypatch
     assert "realization 5 (seed 11, spawn key (5,)) failed" in str(failure)
     assert ("RuntimeError: fault injected" if fault == "raise" else "died") in str(failure)
     monkeypatch.delenv("MCSPOT_FAULT")
-    assert_same(info.value.result, run_ensemble(cfg.replace(run={"realizations": 5}), workers=1))
+    assert_same(info.value.result, pooled_ensemble(cfg.replace(run={"realizations": 5}), workers=1))
 
 
 def _children() -> set[int]:
@@ -95,16 +96,16 @@ def test_killed_pool_worker_is_replaced_and_the_run_unchanged(small_cfg):
             killed.append(workers[0])
 
     with ProcessExecutor(2) as pool:
-        disturbed = run_ensemble(cfg, progress=kill_one_worker, executor=pool)
+        disturbed = run_ensemble(cfg, pool, kill_one_worker)
         replacements = _children() - before - set(killed)
     assert killed and replacements, "the pool was not rebuilt"
     assert disturbed.complete
-    assert_same(disturbed, run_ensemble(cfg, workers=1))
+    assert_same(disturbed, pooled_ensemble(cfg, workers=1))
 
 
 def test_command_line_on_an_existing_dask_scheduler(dask_executor, run_cli, small_args,
                                                     tmp_path, same_ensemble):
-    from mcspot.io import read_result
+    from mcspot.io.results import read_result
     address = dask_executor.cluster.scheduler_address
     base = [*small_args, "-q", "--realizations", "6"]
     on_dask = run_cli("run", *base, "--executor", "dask", "--scheduler", address,
@@ -134,9 +135,9 @@ def test_killed_dask_worker_is_restarted_and_the_run_unchanged(small_cfg):
                 os.kill(pid, signal.SIGKILL)
                 killed.append(pid)
 
-        disturbed = run_ensemble(cfg, progress=kill_one_worker, executor=executor)
+        disturbed = run_ensemble(cfg, executor, kill_one_worker)
         executor.client.wait_for_workers(2, timeout=60)
         now = set(executor.client.run(os.getpid).values())
     assert killed and killed[0] not in now, "the worker was not replaced"
     assert disturbed.complete
-    assert_same(disturbed, run_ensemble(cfg, workers=1))
+    assert_same(disturbed, pooled_ensemble(cfg, workers=1))

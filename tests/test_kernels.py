@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from mcspot import kernels
-from mcspot.silo import Silo
+from mcspot.geometries.silo import Silo
 
 
 def test_reflect_into_by_hand():

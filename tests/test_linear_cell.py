@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from mcspot import config
-from mcspot.compare import compare
-from mcspot.io import read_result
-from mcspot.linear_cell import LinearSplitBottom
-from mcspot.run import run
+from mcspot.analysis.compare import compare
+from mcspot.io.results import read_result
+from mcspot.geometries.linear_split_bottom import LinearSplitBottom
+from helpers import pooled_run
 
 BASE = ["geometry.kind=linear_split_bottom", "geometry.width=30", "grid.spacing=1",
         "walk.substeps=16", "linear.steps=100", "linear.burn_in=10", "run.spots=1000",
@@ -20,7 +20,7 @@ BASE = ["geometry.kind=linear_split_bottom", "geometry.width=30", "grid.spacing=
 def test_centre_plane_slope_is_two_over_L(tmp_path, step, height):
     cfg = config.load(assignments=BASE + [f"spot.step={step}", f"geometry.height={height}"])
     path = tmp_path / "linear.h5"
-    run(cfg, path)
+    pooled_run(cfg, path)
     c = compare(read_result(path))
     a = c.analysis
     assert len(a["slope_range"]) == 2 and a["slope_range"][1] - a["slope_range"][0] >= 2 * step
@@ -75,9 +75,9 @@ def test_numpy_reference_agrees_with_kernel():
     agrees (Bonferroni over bins at a family-wise 1e-3)."""
     from scipy import stats as sps
 
-    from mcspot.cells import ClosedCellSums
-    from mcspot.reference import walk_closed_box
-    from mcspot.stats import RunningStats
+    from mcspot.geometries.base import ClosedCellSums
+    from mcspot.physics.reference import walk_closed_box
+    from mcspot.physics.stats import RunningStats
     g = LinearSplitBottom.from_config(config.load(assignments=BASE + ["linear.steps=40"]))
     table, x0, dx = g.drift_table
     a = {name: RunningStats.empty(g.grid.shape) for name in g.FIELDS}

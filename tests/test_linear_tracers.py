@@ -10,11 +10,11 @@ import pytest
 from scipy.integrate import quad
 
 from mcspot import config, kernels
-from mcspot.ensemble import realization_seed, run_realization
-from mcspot.geometry import make_geometry
-from mcspot.io import read_result
-from mcspot.run import run
-from mcspot.tracers import Influence, box_cells_3d, fresh_anchor, initial_positions_box3d
+from mcspot.engine.ensemble import realization_seed, run_realization
+from mcspot.geometries import make_geometry
+from mcspot.io.results import read_result
+from helpers import pooled_run
+from mcspot.physics.tracers import Influence, box_cells_3d, fresh_anchor, initial_positions_box3d
 
 LINEAR = ["geometry.kind=linear_split_bottom", "geometry.width=30", "geometry.height=24",
           "grid.spacing=1", "walk.substeps=16", "linear.burn_in=10", "linear.steps=100",
@@ -192,8 +192,8 @@ def test_linear_tracers_same_for_one_and_two_workers(tmp_path, same_ensemble):
     layout has three components and a periodic y."""
     cfg = _cfg("tracers.count=400", "run.spots=20", "run.realizations=4", "linear.steps=20",
                "tracers.sample_interval=5", "tracers.initial=lattice")
-    run(cfg, tmp_path / "one.h5", workers=1)
-    run(cfg, tmp_path / "two.h5", workers=2)
+    pooled_run(cfg, tmp_path / "one.h5", workers=1)
+    pooled_run(cfg, tmp_path / "two.h5", workers=2)
     a, b = read_result(tmp_path / "one.h5"), read_result(tmp_path / "two.h5")
     same_ensemble(a, b)
     assert np.array_equal(a.tracers["samples"], b.tracers["samples"])

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from mcspot.io import read_result
+from mcspot.io.results import read_result
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from mcspot.io import read_result
+from mcspot.io.results import read_result
 
 
 def _start(args, cwd):
@@ -100,10 +100,10 @@ def test_resume_refuses_other_settings_and_other_files(tmp_path, small_args, run
 
 
 def test_complete_run_extends_to_more_realizations(small_cfg, tmp_path, same_ensemble):
-    from mcspot.run import run
-    run(small_cfg.replace(run={"realizations": 4}), tmp_path / "grow.h5")
-    run(small_cfg.replace(run={"realizations": 6}), tmp_path / "grow.h5", resume=True)
-    run(small_cfg.replace(run={"realizations": 6}), tmp_path / "once.h5")
+    from helpers import pooled_run
+    pooled_run(small_cfg.replace(run={"realizations": 4}), tmp_path / "grow.h5")
+    pooled_run(small_cfg.replace(run={"realizations": 6}), tmp_path / "grow.h5", resume=True)
+    pooled_run(small_cfg.replace(run={"realizations": 6}), tmp_path / "once.h5")
     same_ensemble(read_result(tmp_path / "grow.h5"), read_result(tmp_path / "once.h5"))
 
 

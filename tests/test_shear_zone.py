@@ -3,8 +3,8 @@ erf fit of ω(r)."""
 import numpy as np
 import pytest
 
-from mcspot.shear_zone import erf_profile, fit_erf_profile
-from mcspot.torque_minimization import (band, band_center, band_center_discrete,
+from mcspot.physics.shear_zone import erf_profile, fit_erf_profile
+from mcspot.physics.torque_minimization import (band, band_center, band_center_discrete,
                                         max_open_height, torque)
 
 

@@ -8,13 +8,13 @@ import pytest
 from scipy.integrate import cumulative_trapezoid
 
 from mcspot import config
-from mcspot.compare import compare
-from mcspot.continuum import solve_axisymmetric_fokker_planck
-from mcspot.io import read_result
-from mcspot.run import run
-from mcspot.shear_zone import fit_erf_profile
-from mcspot.split_bottom import SplitBottom
-from mcspot.torque_minimization import band
+from mcspot.analysis.compare import compare
+from mcspot.physics.continuum import solve_axisymmetric_fokker_planck
+from mcspot.io.results import read_result
+from helpers import pooled_run
+from mcspot.physics.shear_zone import fit_erf_profile
+from mcspot.geometries.split_bottom import SplitBottom
+from mcspot.physics.torque_minimization import band
 
 SMALL = ["geometry.kind=split_bottom", "geometry.split_radius=30", "geometry.outer_radius=45",
          "geometry.height=24", "geometry.vertical_drift=0.3", "run.workers=1"]
@@ -57,7 +57,7 @@ def small_run(tmp_path_factory):
     path = tmp_path_factory.mktemp("split") / "split.h5"
     cfg = small("geometry.ring_boundary=split", "walk.substeps=64", "run.realizations=8",
                 "run.spots=6000")
-    run(cfg, path)
+    pooled_run(cfg, path)
     return read_result(path)
 
 
@@ -81,7 +81,7 @@ def test_walk_disagrees_with_the_continuum_of_another_drift(small_run, tmp_path)
 def test_band_is_about_L_wide_and_goes_straight_up(small_run):
     """Seed Fig. 4: R_c within L of R_s and W of order L at every height, the Monte Carlo's
     fits beside the continuum's within their standard errors."""
-    from mcspot.geometry import make_geometry
+    from mcspot.geometries import make_geometry
     a = make_geometry(small_run.config).analysis(small_run.fields, small_run.continuum)
     L, rs = a["step"], a["split_radius"]
     centre, width = np.array(a["center"]), np.array(a["width"])
@@ -169,7 +169,7 @@ def test_tight_step_budget_warns_with_the_numbers(run_cli, tmp_path):
 def test_kernel_matches_the_numpy_reference():
     """The numba walk and its plain-NumPy reference (other draw order): the radial profiles
     of occupancy and azimuthal flux, and the steps per spot, agree within batch errors."""
-    from mcspot.reference import walk_split_bottom as numpy_walk
+    from mcspot.physics.reference import walk_split_bottom as numpy_walk
     g = SplitBottom.from_config(small("geometry.ring_boundary=split", "walk.substeps=4"))
     table, du = g.ring_table
     profiles = {"numba": [], "numpy": []}
@@ -200,7 +200,7 @@ def test_slipline_rule_agrees_with_its_continuum(tmp_path):
     path = tmp_path / "slipline.h5"
     cfg = small("geometry.ring_boundary=split", "walk.rule=slipline", "walk.substeps=64",
                 "compare.exclude_boundary=4", "run.realizations=8", "run.spots=4000")
-    run(cfg, path)
+    pooled_run(cfg, path)
     result = read_result(path)
     c = compare(result)
     assert c.agree, c

@@ -5,13 +5,14 @@ Bonferroni tests at the configured significance (1e-3) for whole fields.
 """
 import numpy as np
 import pytest
+from helpers import pooled_ensemble
 
 from mcspot import config
-from mcspot.compare import compare
-from mcspot.ensemble import run_ensemble, run_realization
-from mcspot.io import read_result
-from mcspot.run import run
-from mcspot.stats import RunningStats
+from mcspot.analysis.compare import compare
+from mcspot.engine.ensemble import run_ensemble, run_realization
+from mcspot.io.results import read_result
+from helpers import pooled_run
+from mcspot.physics.stats import RunningStats
 
 
 def test_running_stats_match_numpy(rng):
@@ -46,7 +47,7 @@ def silo_result(tmp_path_factory):
     cfg = config.load(assignments=["run.realizations=16", "run.spots=40000", "run.seed=77",
                                    "run.workers=1"])
     path = tmp_path_factory.mktemp("silo") / "silo.h5"
-    run(cfg, path)
+    pooled_run(cfg, path)
     return read_result(path)
 
 
@@ -65,7 +66,7 @@ def test_comparison_detects_wrong_diffusion(silo_result):
     the test has the power to see a wrong diffusion constant."""
     import dataclasses
 
-    from mcspot.silo import Silo
+    from mcspot.geometries.silo import Silo
     wrong = Silo.from_config(silo_result.config.replace(spot={"step": 3.3}))
     wrong_continuum, refine = wrong.continuum()
     tampered = dataclasses.replace(silo_result, continuum=wrong_continuum,
@@ -86,7 +87,7 @@ def test_profile_variance_grows_as_2bz():
                                    "grid.spacing=1.5", "run.realizations=16",
                                    "run.spots=50000", "run.seed=5"])
     step, w, h = cfg.spot.step, cfg.geometry.orifice_width, cfg.grid.spacing
-    from mcspot.silo import Silo
+    from mcspot.geometries.silo import Silo
     grid = Silo.from_config(cfg).grid
     rows = np.flatnonzero((grid.z > 10 * step) & (grid.z < 60))
     slopes, intercepts = [], []
@@ -116,13 +117,13 @@ def test_source_offset_is_common_to_the_fields(silo_result):
 
 
 def test_same_seed_same_bits_for_one_and_two_workers(small_cfg):
-    one = run_ensemble(small_cfg, workers=1)
-    two = run_ensemble(small_cfg, workers=2)
+    one = pooled_ensemble(small_cfg, workers=1)
+    two = pooled_ensemble(small_cfg, workers=2)
     for name in one.stats:
         assert np.array_equal(one.stats[name].mean, two.stats[name].mean)
         assert np.array_equal(one.stats[name].m2, two.stats[name].m2)
     assert np.array_equal(one.visits, two.visits) and one.steps == two.steps
-    other = run_ensemble(small_cfg.replace(run={"seed": 12}), workers=1)
+    other = pooled_ensemble(small_cfg.replace(run={"seed": 12}), workers=1)
     assert not np.array_equal(other.stats["spot_density"].mean, one.stats["spot_density"].mean)
 
 
@@ -131,8 +132,8 @@ def test_numpy_reference_agrees_with_kernel(small_cfg):
     (Bonferroni over all bins at 1e-3, so a false failure has probability below 1e-3)."""
     from scipy import stats as sps
 
-    from mcspot.reference import walk_box_seed_rule as numpy_walk
-    from mcspot.silo import RealizationSums, Silo
+    from mcspot.physics.reference import walk_box_seed_rule as numpy_walk
+    from mcspot.geometries.silo import RealizationSums, Silo
     silo = Silo.from_config(small_cfg)
     n_real, n_spots = 12, 4000
     kernel = {k: RunningStats.empty(silo.grid.shape) for k in ("spot_density", "velocity_z")}
@@ -160,7 +161,7 @@ def test_numpy_reference_agrees_with_kernel(small_cfg):
 def test_monte_carlo_discharge_crosses_every_height():
     """Grain flux down through each row, Σ_x u_z h_x, equals the discharge (4 s.e.,
     Bonferroni-safe: 4 s.e. over 20 rows is a 1e-3 family)."""
-    from mcspot.silo import Silo
+    from mcspot.geometries.silo import Silo
     cfg = config.load(assignments=["run.realizations=12", "run.spots=20000", "grid.spacing=3",
                                    "flow.discharge=2.5"])
     silo = Silo.from_config(cfg)

@@ -6,8 +6,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from mcspot import kernels
-from mcspot.grid import Grid
-from mcspot.stress import (couette_psi, couette_pressure_ratio, couette_stress,
+from mcspot.physics.grid import Grid
+from mcspot.physics.stress import (couette_psi, couette_pressure_ratio, couette_stress,
                            couette_wall_angle, slip_angle)
 
 PHI30 = math.radians(30)
@@ -141,7 +141,7 @@ def test_slipline_choice_is_a_distribution():
 def test_bias_points_down_the_pressure_gradient():
     """b ∝ ∇P − ρ_g g: in the Couette cell (no gravity in the plane) b = −r̂ everywhere, the
     bias the annulus kernel uses; a body force tilts it."""
-    from mcspot.stress import bias_direction
+    from mcspot.physics.stress import bias_direction
     grid = Grid(1.0, 3.0, 0.0, 2 * math.pi, 200, 4, ("r", "theta"))
     field = couette_stress(grid, PHI30)
     b = bias_direction(field)

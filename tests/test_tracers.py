@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 
 from mcspot import config, kernels
-from mcspot.compare import compare, compare_field
-from mcspot.geometry import make_geometry
-from mcspot.io import read_result
-from mcspot.merge import merge_files
-from mcspot.reference import move_tracers as numpy_move_tracers
-from mcspot.reference import walk_box_tracers as numpy_walk_box_tracers
-from mcspot.run import run
-from mcspot.tracers import Influence, fresh_bin_anchor, initial_positions, sorted_cells
+from mcspot.analysis.compare import compare, compare_field
+from mcspot.geometries import make_geometry
+from mcspot.io.results import read_result
+from mcspot.engine.merge import merge_files
+from mcspot.physics.reference import move_tracers as numpy_move_tracers
+from mcspot.physics.reference import walk_box_tracers as numpy_walk_box_tracers
+from helpers import pooled_run
+from mcspot.physics.tracers import Influence, fresh_bin_anchor, initial_positions, sorted_cells
 
 SILO = ["geometry.width=30", "geometry.height=36", "geometry.orifice_width=4", "spot.step=2",
         "grid.spacing=2", "run.workers=1", "run.seed=5"]
@@ -205,7 +205,7 @@ def test_tracer_velocity_agrees_with_smoothed_bare_field(tmp_path, kind):
                                           "spot.free_volume=0.002",
                                           "run.spots=4000", "run.realizations=24",
                                           f"spot.influence={kind}", "compare.min_visits=500"])
-    run(cfg, tmp_path / "t.h5", workers=2)
+    pooled_run(cfg, tmp_path / "t.h5", workers=2)
     result = read_result(tmp_path / "t.h5")
     c = {f.name: f for f in compare(result).fields}
     for name in ("tracer_velocity_x", "tracer_velocity_z"):
@@ -222,8 +222,8 @@ def test_tracer_velocity_agrees_with_smoothed_bare_field(tmp_path, kind):
 def test_same_trajectories_for_one_and_two_workers(tmp_path, same_ensemble):
     cfg = config.load(assignments=SILO + ["tracers.count=500", "run.spots=1000",
                                           "run.realizations=4", "tracers.sample_interval=20"])
-    run(cfg, tmp_path / "one.h5", workers=1)
-    run(cfg, tmp_path / "two.h5", workers=2)
+    pooled_run(cfg, tmp_path / "one.h5", workers=1)
+    pooled_run(cfg, tmp_path / "two.h5", workers=2)
     a, b = read_result(tmp_path / "one.h5"), read_result(tmp_path / "two.h5")
     same_ensemble(a, b)
     assert np.array_equal(a.tracers["samples"], b.tracers["samples"], equal_nan=True)
@@ -233,7 +233,7 @@ def test_same_trajectories_for_one_and_two_workers(tmp_path, same_ensemble):
 def test_h5md_layout_and_resume(tmp_path, same_ensemble):
     cfg = config.load(assignments=SILO + ["tracers.count=500", "run.spots=1000",
                                           "run.realizations=4", "tracers.sample_interval=20"])
-    run(cfg, tmp_path / "full.h5")
+    pooled_run(cfg, tmp_path / "full.h5")
     with h5py.File(tmp_path / "full.h5") as f:
         assert list(f["h5md"].attrs["version"]) == [1, 1]
         assert f["h5md/creator"].attrs["name"] == "mcspot"
@@ -246,8 +246,8 @@ def test_h5md_layout_and_resume(tmp_path, same_ensemble):
         for name in ("tracer_velocity_x", "tracer_velocity_z"):
             assert set(f[f"fields/{name}"]) >= {"mean", "sem", "count"}
     half = cfg.replace(run={"realizations": 2})
-    run(half, tmp_path / "part.h5")
-    run(cfg, tmp_path / "part.h5", resume=True)
+    pooled_run(half, tmp_path / "part.h5")
+    pooled_run(cfg, tmp_path / "part.h5", resume=True)
     a, b = read_result(tmp_path / "full.h5"), read_result(tmp_path / "part.h5")
     same_ensemble(a, b)
     assert np.array_equal(a.tracers["samples"], b.tracers["samples"], equal_nan=True)
@@ -325,8 +325,8 @@ def test_random_starts_say_b_p_is_not_measured(run_cli, tmp_path):
 def test_merge_keeps_the_first_files_trajectories(tmp_path):
     cfg = config.load(assignments=SILO + ["tracers.count=300", "run.spots=600",
                                           "run.realizations=2", "tracers.sample_interval=60"])
-    run(cfg, tmp_path / "a.h5")
-    run(cfg.replace(run={"seed": 6}), tmp_path / "b.h5")
+    pooled_run(cfg, tmp_path / "a.h5")
+    pooled_run(cfg.replace(run={"seed": 6}), tmp_path / "b.h5")
     merge_files([tmp_path / "a.h5", tmp_path / "b.h5"], tmp_path / "ab.h5")
     a, ab = read_result(tmp_path / "a.h5"), read_result(tmp_path / "ab.h5")
     assert int(ab.attrs["realizations"]) == 4 and ab.run["tracers"] == 4 * 300

@@ -23,12 +23,13 @@ that the chance of a false "disagree" for the whole file is at most the signific
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Callable
 
 import numpy as np
 from scipy import special, stats
 
-from .geometry import make_geometry
-from .io import ResultFile
+from ..geometries import make_geometry
+from ..io.results import ResultFile
 
 
 @dataclass(frozen=True)
@@ -53,6 +54,7 @@ class Comparison:
     region: str
     agree: bool
     analysis: dict
+    analysis_lines: Callable[[dict], list[str]] = lambda analysis: []
 
     def to_dict(self) -> dict:
         return {"agree": self.agree, "significance": self.significance,
@@ -106,7 +108,7 @@ def compare(result: ResultFile, significance: float | None = None) -> Comparison
     cfg = result.config
     alpha = cfg.compare.significance if significance is None else significance
     geometry = make_geometry(cfg)
-    realizations = int(result.attrs["realizations"])
+    realizations = result.realizations
     visited = result.visits >= cfg.compare.min_visits
     names = [n for n in result.fields if n in result.continuum]
     threshold = alpha / (2 * len(names))
@@ -117,7 +119,8 @@ def compare(result: ResultFile, significance: float | None = None) -> Comparison
     region = f"{geometry.comparison_region(cfg.compare)}, at least {cfg.compare.min_visits} visits"
     return Comparison(fields, alpha, threshold, result.nuisance_name, region,
                       realizations >= 2 and all(f.agree for f in fields),
-                      geometry.analysis(result.fields, result.continuum))
+                      geometry.analysis(result.fields, result.continuum),
+                      geometry.analysis_lines)
 
 
 def format_comparison(c: Comparison) -> str:
@@ -130,38 +133,8 @@ def format_comparison(c: Comparison) -> str:
                      f"{f.max_abs_z:>7.2f} {f.max_abs_z_p_value:>9.3g} {fitted:>22}  "
                      f"{'agrees' if f.agree else 'DISAGREES'}")
     lines.append(f"compared: {c.region}")
-    a = c.analysis
-    if "decay_length" in a:
-        lo, hi = a["decay_length_range"]
-        lines.append(f"u_theta decay length over {lo:g} <= r <= {hi:g}: Monte Carlo "
-                     f"{a['decay_length']:.4g} ± {a['decay_length_sem']:.2g} d "
-                     f"({a['decay_length'] / a['step']:.4f} L), continuum "
-                     f"{a['continuum_decay_length']:.4g} d "
-                     f"({a['continuum_decay_length'] / a['step']:.4f} L)")
-    if "slope" in a:
-        slope = (f"{a['slope']:.5f} ± {a['slope_sem']:.5f} per d over "
-                 f"{a['slope_range'][0]:g} <= z <= {a['slope_range'][-1]:g}"
-                 if a["slope_range"] else "not fitted (fewer than two heights measured to 10 %)")
-        lines.append(f"centre-plane slope of ln rho: {slope} "
-                     f"(2/L = {a['slope_expected']:.5f}); lateral variance "
-                     f"{a['lateral_variance']:.3f} d² (continuum {a['lateral_variance_continuum']:.3f}, "
-                     f"L/(2 alpha) = {a['lateral_variance_expected']:g}); density ratio over "
-                     f"the filling height e^(2H/L) = {a['density_ratio_continuum']:.3g}")
-    if "center" in a:
-        if len(a["center"]):
-            rs, step = a["split_radius"], a["step"]
-            shift = (np.array(a["center"]) - rs) / step
-            width = np.array(a["width"]) / step
-            lines.append(f"shear band, erf fits at {len(shift)} heights: R_c - R_s from "
-                         f"{shift.min():+.3f} to {shift.max():+.3f} L, W from {width.min():.3f} "
-                         f"to {width.max():.3f} L; at z = {a['height'][-1]:.4g} d R_c/R_s = "
-                         f"{a['surface_center'] / rs:.5f} ± {a['surface_center_sem'] / rs:.5f}, "
-                         f"W = {a['surface_width'] / step:.3f} ± "
-                         f"{a['surface_width_sem'] / step:.3f} L; torque minimisation R_c(H)/R_s "
-                         f"= {a['torque_center'] / rs:.4f}, 1 - (H/R_s)^(5/2) = "
-                         f"{a['empirical_center'] / rs:.4f}")
-        else:
-            lines.append("shear band: no height with enough measured bins for an erf fit")
+    if c.analysis:
+        lines += c.analysis_lines(c.analysis)
     lines.append(f"verdict: Monte Carlo and continuum {'AGREE' if c.agree else 'DISAGREE'} "
                  f"at significance {c.significance:g} (each test at {c.per_test_threshold:.3g})")
     return "\n".join(lines)

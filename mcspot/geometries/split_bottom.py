@@ -40,11 +40,16 @@ from functools import cached_property
 
 import numpy as np
 
-from . import kernels
-from .config import Config
-from .continuum import segment_overlap, solve_axisymmetric_fokker_planck
-from .grid import Grid
-from .stress import bias_direction, couette_stress, slip_angle
+from .. import kernels, registry
+from ..config import Config, ConfigError, Setting, fmt, non_negative, one_of, positive
+from ..physics import reference
+from ..physics.continuum import segment_overlap, solve_axisymmetric_fokker_planck
+from ..physics.grid import Grid
+from ..physics.shear_zone import erf_profile, fit_erf_profile
+from ..physics.stress import bias_direction, couette_stress, slip_angle
+from ..physics.torque_minimization import band, band_center, max_open_height
+from ..plotting import plt, save
+from .base import FRICTION_ANGLE, BenchWalk, Geometry, check_backward_fraction
 
 FIELDS = {
     "spot_density": ("1/d^3", "spots per unit volume, one spot entering per step"),
@@ -53,6 +58,7 @@ FIELDS = {
     "angular_velocity": ("Omega", "omega = u_theta / (Omega r): the inner ring's rotation plus "
                          "the spot-driven velocity, Omega R_b = its jump across R_b"),
 }
+RING_BOUNDARIES = ("band", "split", "torque")
 RING_TABLE_NODES = 16385
 BOUNDARY_NODES = 2049
 RULES = {"seed": kernels.SEED_RULE, "slipline": kernels.SLIPLINE_RULE}
@@ -84,10 +90,40 @@ def crossing_steps(height: float, step: float, vertical_drift: float) -> tuple[f
     return mean, math.sqrt(height / (step * vertical_drift ** 3))
 
 
+_distance = "a distance >= 0 (in units of L)"
+
+
+@registry.register
 @dataclass(frozen=True, eq=False)
-class SplitBottom:
+class SplitBottom(Geometry):
+    kind = "split_bottom"
     FIELDS = FIELDS
     NUISANCE = "outer amplitude - 1"
+    # the Fenistein-van Hecke cell in grain diameters (R_s = 85 mm, R_o = 105 mm, 0.3 mm
+    # grains), no inner cylinder, filled to H = 0.3 R_s
+    SETTINGS = {
+        "geometry": {
+            "inner_radius": Setting(0.0, float, "a radius >= 0 (grain diameters; 0: no inner "
+                                    "cylinder)", non_negative),
+            "split_radius": Setting(283.0, float, "a radius between inner_radius and "
+                                    "outer_radius (grain diameters)", positive),
+            "outer_radius": Setting(350.0, float, "a radius > split_radius (grain diameters)",
+                                    positive),
+            "height": Setting(85.0, float, "a filling height > 0 (grain diameters)", positive),
+            "vertical_drift": Setting(0.2, float, "a vertical drift d_perp in (0, 1] (spots "
+                                      "rise L d_perp per step)", lambda v: 0 < v <= 1),
+            "ring_boundary": Setting("band", str, *reversed(one_of(*RING_BOUNDARIES))),
+        },
+        "material": FRICTION_ANGLE,
+        "compare": {
+            "exclude_bottom": Setting(3.0, float, _distance, non_negative),
+            "exclude_top": Setting(3.0, float, _distance, non_negative),
+            "exclude_boundary": Setting(3.0, float, "a distance >= 0 from the ring boundary "
+                                        "(in part lengths L/sqrt(substeps))", non_negative),
+        },
+    }
+    DEFAULTS = {"walk": {"substeps": 64, "max_steps": 2000}, "grid": {"spacing": 0.75},
+                "run": {"realizations": 8, "spots": 4000}}
 
     inner_radius: float
     split_radius: float
@@ -105,6 +141,52 @@ class SplitBottom:
     exclude_bottom: float
     exclude_top: float
     exclude_boundary: float
+
+    @classmethod
+    def check(cls, c: Config) -> None:
+        g, L = c.geometry, c.spot.step
+        if not g.inner_radius < g.split_radius < g.outer_radius:
+            raise ConfigError(f"[geometry] split_radius = {fmt(g.split_radius)}: the split "
+                              f"must lie between the walls, inner_radius = "
+                              f"{fmt(g.inner_radius)} < split_radius < outer_radius = "
+                              f"{fmt(g.outer_radius)}")
+        gap = min(g.split_radius - g.inner_radius, g.outer_radius - g.split_radius)
+        if L >= gap or L >= g.height / 2:
+            raise ConfigError(f"[spot] step = {fmt(L)}: must be below the distance from the "
+                              f"split to the nearer wall ({gap:g}) and half the filling "
+                              f"height ({g.height / 2:g})")
+        if c.grid.spacing > min(gap, g.height):
+            raise ConfigError(f"[grid] spacing = {fmt(c.grid.spacing)}: must not exceed the "
+                              f"distance from the split to the nearer wall or the height "
+                              f"({min(gap, g.height):g})")
+        check_backward_fraction(c)
+        mean, _ = crossing_steps(g.height, L, g.vertical_drift)
+        if c.walk.max_steps < mean:
+            raise ConfigError(f"[geometry] vertical_drift = {fmt(g.vertical_drift)}: spots "
+                              f"need {mean:.0f} steps on average to rise through height = "
+                              f"{fmt(g.height)} d, more than [walk] max_steps = "
+                              f"{c.walk.max_steps}; raise vertical_drift or max_steps")
+        cmp = c.compare
+        excluded = cmp.exclude_bottom + cmp.exclude_top
+        if excluded * L >= g.height:
+            raise ConfigError(f"[compare] exclude_bottom = {fmt(cmp.exclude_bottom)}, "
+                              f"exclude_top = {fmt(cmp.exclude_top)}: together {excluded:g} "
+                              f"L = {excluded * L:g} d leave nothing of height = "
+                              f"{fmt(g.height)} d to compare")
+        if g.ring_boundary == "torque":
+            h_max = max_open_height(g.split_radius)
+            if g.height >= h_max:
+                raise ConfigError(f"[geometry] ring_boundary = 'torque': height = "
+                                  f"{fmt(g.height)} d has no open torque-minimisation band (it "
+                                  f"exists up to {h_max:.4g} d = {h_max / g.split_radius:.4f} "
+                                  f"split_radius)")
+            lowest = float(band(g.split_radius, g.height).r.min())
+            if lowest <= g.inner_radius + L:
+                raise ConfigError(f"[geometry] ring_boundary = 'torque': the torque band "
+                                  f"(computed without an inner cylinder) reaches r = "
+                                  f"{lowest:.4g} d, within a step of inner_radius = "
+                                  f"{fmt(g.inner_radius)}; use 'band' or 'split', or a smaller "
+                                  f"inner_radius")
 
     @classmethod
     def from_config(cls, cfg: Config) -> "SplitBottom":
@@ -170,7 +252,6 @@ class SplitBottom:
 
     @cached_property
     def _torque_band(self):
-        from .torque_minimization import band
         return band(self.split_radius, self.height)
 
     @property
@@ -388,8 +469,6 @@ class SplitBottom:
         bins within FIT_HALF_WIDTH L of R_b(z) but outside the boundary zone that ``compare``
         leaves out; beside R_b(z), the torque-minimisation centre for this filling height and
         the empirical law (R_s − R_c)/R_s = (H/R_s)^{5/2}."""
-        from .shear_zone import fit_erf_profile
-        from .torque_minimization import band_center
         g = self.grid
         rows = np.flatnonzero((g.z >= self.exclude_bottom * self.step)
                               & (g.z <= self.height - self.exclude_top * self.step))
@@ -435,3 +514,134 @@ class SplitBottom:
         summary["empirical_center"] = self.split_radius * (
             1.0 - (self.height / self.split_radius) ** 2.5)
         return {**summary, **{k: v.tolist() for k, v in out.items()}}
+
+    @staticmethod
+    def analysis_lines(a: dict) -> list[str]:
+        if not len(a["center"]):
+            return ["shear band: no height with enough measured bins for an erf fit"]
+        rs, step = a["split_radius"], a["step"]
+        shift = (np.array(a["center"]) - rs) / step
+        width = np.array(a["width"]) / step
+        return [f"shear band, erf fits at {len(shift)} heights: R_c - R_s from "
+                f"{shift.min():+.3f} to {shift.max():+.3f} L, W from {width.min():.3f} "
+                f"to {width.max():.3f} L; at z = {a['height'][-1]:.4g} d R_c/R_s = "
+                f"{a['surface_center'] / rs:.5f} ± {a['surface_center_sem'] / rs:.5f}, "
+                f"W = {a['surface_width'] / step:.3f} ± "
+                f"{a['surface_width_sem'] / step:.3f} L; torque minimisation R_c(H)/R_s "
+                f"= {a['torque_center'] / rs:.4f}, 1 - (H/R_s)^(5/2) = "
+                f"{a['empirical_center'] / rs:.4f}"]
+
+    def figure(self, result, path) -> list[str]:
+        """Cylindrical split-bottom cell (seed Fig. 4): ω(r) at three heights, Monte Carlo with
+        standard errors, continuum and the erf fits (left); R_c(z) with the fitted width as a
+        band, beside R_b(z), the split and the torque-minimisation band (right)."""
+        geometry = self
+        grid, step = result.grid, geometry.step
+        a = geometry.analysis(result.fields, result.continuum)
+        omega = result.fields["angular_velocity"]
+        fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(12, 5))
+        heights = np.array(a["height"])
+        picks = sorted({int(round(k)) for k in np.linspace(0, len(heights) - 1, 3)}) \
+            if len(heights) else []
+        rs = geometry.split_radius
+        window = np.abs(grid.x - rs) <= 6 * step
+        for colour, k in zip(("tab:blue", "tab:orange", "tab:green"), picks):
+            iz = int(np.argmin(np.abs(grid.z - heights[k])))
+            x = grid.x[window]
+            ax0.errorbar((x - rs) / step, omega.mean[window, iz], yerr=omega.sem[window, iz],
+                         fmt="o", ms=3, color=colour, label=f"z = {grid.z[iz]:.3g} d")
+            ax0.plot((x - rs) / step, result.continuum["angular_velocity"][window, iz], "-",
+                     color=colour, lw=0.8)
+            fine = np.linspace(x[0], x[-1], 400)
+            ax0.plot((fine - rs) / step, erf_profile(fine, a["center"][k], a["width"][k], -1.0),
+                     "--", color=colour, lw=0.8,
+                     label=f"erf fit: R_c − R_s = {(a['center'][k] - rs) / step:+.3f} L, "
+                           f"W = {a['width'][k] / step:.3f} L")
+        ax0.set(xlabel="(r − R_s) / L", ylabel="ω = u_θ / (Ω r)",
+                title="ω(r) at three heights (lines: continuum; dashed: erf fits)")
+        ax0.legend(fontsize=7)
+        if len(heights):
+            centre, width = np.array(a["center"]), np.array(a["width"])
+            ax1.fill_betweenx(heights, centre - width, centre + width, color="tab:blue", alpha=0.25,
+                              label="R_c ± W (Monte Carlo)")
+            ax1.errorbar(centre, heights, xerr=a["center_sem"], fmt="o", ms=3, color="tab:blue",
+                         label="R_c (Monte Carlo)")
+        z = np.linspace(0, geometry.height, 200)
+        ax1.plot(geometry.boundary_at(z), z, "k-", lw=1, label=f"R_b(z) ('{geometry.ring_boundary}')")
+        try:
+            b = band(rs, geometry.height)
+            ax1.plot(b.r, b.z, "r--", lw=1, label="torque minimisation (Unger et al. 2004)")
+        except ValueError:
+            pass
+        ax1.axvline(rs, color="grey", lw=0.5)
+        ax1.set(xlabel="r (d)", ylabel="z (d)", ylim=(0, geometry.height),
+                xlim=(rs - max(6 * step, 0.3 * geometry.height), rs + 6 * step),
+                title="shear-band centre and width against height")
+        ax1.legend(fontsize=7)
+        return [save(fig, path)]
+
+    @staticmethod
+    def sweep_figure(results, path) -> str:
+        """R_c(H) and W(H) at the surface from split-bottom runs at several filling heights
+        (``results``: the sweep's result files), beside torque minimisation, the empirical centre law
+        (R_s − R_c)/R_s = (H/R_s)^{5/2}, and the empirical width law W ∝ H^{2/3}, which has no
+        universal prefactor: it is drawn through W = 50 d at H = 0.5 R_s (the experiments' zones
+        exceed 50 grains, physics notes §6)."""
+        analyses = [make_analysis(r) for r in results]
+        unfitted = [r.path for r, a in zip(results, analyses) if "surface_center" not in a]
+        if unfitted:
+            raise ValueError(f"{unfitted[0]}: no height with enough measured bins for an erf "
+                             f"fit; run it longer (--resume) or leave it out")
+        outer_radius = results[0].config.geometry.outer_radius
+        rows = sorted(analyses, key=lambda a: a["fill_height"])
+        rs, step = rows[0]["split_radius"], rows[0]["step"]
+        h = np.array([a["fill_height"] for a in rows]) / rs
+        centre = np.array([a["surface_center"] for a in rows]) / rs
+        centre_sem = np.array([a["surface_center_sem"] for a in rows]) / rs
+        width = np.array([a["surface_width"] for a in rows]) / step
+        width_sem = np.array([a["surface_width_sem"] for a in rows]) / step
+        fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(12, 5))
+        fine = np.linspace(0.02, min(0.999 * max_open_height(1.0), 0.7), 80)
+        ax0.plot(fine, [band_center(1.0, x) for x in fine], "r-", lw=1,
+                 label="torque minimisation (Unger et al. 2004)")
+        ax0.plot(fine, 1 - fine ** 2.5, "k--", lw=1, label="experiment: 1 − (H/R_s)^{5/2}")
+        ax0.errorbar(h, centre, yerr=centre_sem, fmt="o", ms=4, label="spot model (layer approx.)")
+        ax0.set(xlabel="H / R_s", ylabel="R_c(H) / R_s at the surface", ylim=(0.5, 1.05),
+                title="shear-band centre")
+        ax0.legend(fontsize=8)
+        ax1.errorbar(h, width, yerr=width_sem, fmt="o", ms=4, label="spot model (layer approx.)")
+        ax1.plot(fine, 50.0 / step * (fine / 0.5) ** (2 / 3), "k--", lw=1,
+                 label="experiment: W ∝ H^{2/3} (through 50 d at H = 0.5 R_s)")
+        ax1.axhline(1.0, color="grey", lw=0.5)
+        ax1.set(xlabel="H / R_s", ylabel="W / L at the surface", yscale="log",
+                title="shear-band width: the spot model's stays of order L")
+        ax1.legend(fontsize=8)
+        if outer_radius:
+            fig.suptitle(f"R_s = {rs:g} d, R_o = {outer_radius:g} d, L = {step:g} d")
+        return save(fig, path)
+
+    def bench_walks(self) -> list[BenchWalk]:
+        settings = ("geometry.split_radius=60", "geometry.outer_radius=80", "geometry.height=24",
+                    "geometry.ring_boundary=split", "walk.substeps=16")
+        return [BenchWalk("seed", settings, 1 / 100, _numpy_walk, _draws)]
+
+
+def make_analysis(result) -> dict:
+    """The analysis of a split-bottom result file."""
+    return SplitBottom.from_config(result.config).analysis(result.fields, result.continuum)
+
+
+def _numpy_walk(geometry: SplitBottom, rng, spots) -> int:
+    """The plain-NumPy split-bottom walk (``physics.reference``): its walk parts."""
+    table, du = geometry.ring_table
+    _, _, steps = reference.walk_split_bottom(
+        rng, np.full(spots, geometry.split_radius), geometry.substeps, geometry.step,
+        geometry.vertical_drift, geometry.inner_radius, geometry.outer_radius, geometry.height,
+        table, du, geometry.boundary, geometry.boundary_dz, geometry.grid, geometry.max_steps)
+    return steps * geometry.substeps
+
+
+def _draws(rng, spots, work) -> None:
+    """Three normals a part: two per part, then two per pair of parts."""
+    kernels.bench.draw_like_annulus_walk(rng, work, True)
+    kernels.bench.draw_like_annulus_walk(rng, (work + 1) // 2, True)

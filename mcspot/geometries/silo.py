@@ -11,16 +11,21 @@ one (the spot free volume only rescales time).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from . import kernels, tracers as tr
-from .config import Config
-from .continuum import (automatic_refinement, kinematic_velocity_z, segment_overlap,
-                        solve_box_fokker_planck)
-from .grid import Grid
-from .tracers import TracerRun, TracerSetup
+from .. import kernels, registry
+from ..config import Config, ConfigError, Setting, fmt, positive
+from ..physics import reference, tracers as tr
+from ..physics.continuum import (automatic_refinement, kinematic_velocity_z, segment_overlap,
+                                 solve_box_fokker_planck)
+from ..physics.grid import Grid
+from ..physics.tracers import TracerRun, TracerSetup
+from ..plotting import LogNorm, beside, plt, profile_rows, sample_rows, save
+from .base import TRACER_SETTINGS, BenchTracers, BenchWalk, Geometry, check_box, check_seed_rule_only, \
+    check_tracers
 
 FIELDS = {
     "spot_density": ("1/d^2", "spots per unit area, spots injected at the discharge rate"),
@@ -57,11 +62,33 @@ class RealizationSums:
         return out
 
 
+@registry.register(default=True)
 @dataclass(frozen=True)
-class Silo:
-    """The silo geometry; its methods are what the ensemble driver, the writer and the
-    comparison use of any geometry (see ``mcspot.geometry``)."""
+class Silo(Geometry):
+    """The silo geometry, the built-in default run; its methods are what the ensemble
+    driver, the writer and the comparison use of any geometry (``geometries.base``)."""
+    kind = "silo"
     NUISANCE = "source offset (steps)"
+    SETTINGS = {
+        "geometry": {
+            "width": Setting(60.0, float, "a width > 0 (grain diameters)", positive),
+            "height": Setting(90.0, float, "a height > 0 (grain diameters)", positive),
+            "orifice_width": Setting(6.0, float, "an orifice width > 0 (grain diameters)",
+                                     positive),
+            "orifice_center": Setting(0.0, float, "a finite position", math.isfinite),
+        },
+        "flow": {"discharge": Setting(1.0, float, "a grain discharge > 0 (grain areas per "
+                                      "step)", positive)},
+        **TRACER_SETTINGS,
+        "compare": {
+            "exclude_bottom": Setting(5.0, float, "a distance >= 0 (in units of L)",
+                                      lambda v: v >= 0),
+            "exclude_top": Setting(4.0, float, "a distance >= 0 (in units of L)",
+                                   lambda v: v >= 0),
+        },
+    }
+    # the built-in run at a few seconds (mcspot run --quick; runs/silo.toml has the same)
+    SMOKE = {"run": {"realizations": 3, "spots": 20000}}
 
     width: float
     height: float
@@ -76,6 +103,26 @@ class Silo:
     @property
     def FIELDS(self) -> dict:
         return {**FIELDS, **TRACER_FIELDS} if self.tracers else FIELDS
+
+    @classmethod
+    def check(cls, c: Config) -> None:
+        g = c.geometry
+        half = g.width / 2.0
+        if g.orifice_width > g.width:
+            raise ConfigError(f"[geometry] orifice_width = {fmt(g.orifice_width)}: must not "
+                              f"exceed [geometry] width = {fmt(g.width)}")
+        lo, hi = g.orifice_center - g.orifice_width / 2, g.orifice_center + g.orifice_width / 2
+        if lo < -half - 1e-12 or hi > half + 1e-12:
+            raise ConfigError(f"[geometry] orifice_center = {fmt(g.orifice_center)}: the "
+                              f"orifice [{lo:g}, {hi:g}] must lie between the walls at "
+                              f"x = ±{half:g}")
+        check_box(c)
+        check_seed_rule_only(c, "the silo has no stress field for the slip-line rule yet")
+        if c.walk.substeps != 1:
+            raise ConfigError(f"[walk] substeps = {c.walk.substeps}: the silo walk takes whole "
+                              f"steps; allowed for kind 'silo': 1")
+        check_tracers(c, g.width * g.height, f"{g.width:g} x {g.height:g} d silo",
+                      "half the smaller of width and height", min(g.width, g.height) / 2)
 
     @classmethod
     def from_config(cls, cfg: Config) -> "Silo":
@@ -223,9 +270,6 @@ class Silo:
         return (f"bins with centres {compare.exclude_bottom:g} L above the bottom to "
                 f"{compare.exclude_top:g} L below the free surface")
 
-    def analysis(self, fields: dict, continuum: dict) -> dict:
-        return {}
-
     def dispersion(self, samples: np.ndarray):
         """One realization's horizontal dispersion against distance fallen, from mirror
         pairs (none without a centred orifice or with random starts), and its fit b_p:
@@ -265,3 +309,130 @@ class Silo:
                 "b_p": b_p, "b_p_sem": b_p_sem, "b_p_realizations": n,
                 "b_p_first_realization": first, "b_p_first_realization_sem": first_sem,
                 "fit_fall": tr.FIT_FALL * self.height}
+
+    def figure(self, result, path) -> list[str]:
+        """The silo figure: velocity field (left) and u_z(x) at several heights (right): Monte Carlo with
+        standard errors, continuum solution, kinematic-model Gaussian of variance 2bz, b = L/2;
+        with tracers also the layer and trajectory figures (``beside`` it)."""
+        grid, geometry = result.grid, self
+        ux, uz = result.fields["velocity_x"].mean, result.fields["velocity_z"].mean
+        speed = np.hypot(ux, uz)
+        fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(12, 5.2), gridspec_kw={"width_ratios": [1, 1.3]})
+        positive = speed[speed > 0]
+        norm = LogNorm(vmin=max(positive.min(), positive.max() * 1e-3), vmax=positive.max())
+        image = ax0.pcolormesh(grid.x_edges, grid.z_edges, np.clip(speed, norm.vmin, None).T,
+                               shading="flat", cmap="viridis", norm=norm)
+        fig.colorbar(image, ax=ax0, label="|u| (d per step, unit discharge)")
+        ax0.streamplot(grid.x, grid.z, ux.T, uz.T, color="white", linewidth=0.6, density=0.9,
+                       arrowsize=0.7)
+        ax0.plot([geometry.orifice_lo, geometry.orifice_hi], [0, 0], color="red", lw=4,
+                 label="orifice", solid_capstyle="butt")
+        ax0.set(xlabel="x (d)", ylabel="z (d)", aspect="equal", xlim=(grid.x_lo, grid.x_hi),
+                ylim=(grid.z_lo, grid.z_hi), title="grain velocity (Monte Carlo mean), streamlines")
+        ax0.legend(loc="upper right", fontsize=8)
+
+        sem = result.fields["velocity_z"].sem
+        x_fine = np.linspace(grid.x_lo, grid.x_hi, 400)
+        colours = plt.cm.plasma(np.linspace(0.05, 0.8, 4))
+        for colour, j in zip(colours, profile_rows(grid.nz)):
+            z = grid.z[j]
+            ax1.errorbar(grid.x, -uz[:, j], yerr=sem[:, j], fmt="o", ms=3, color=colour,
+                         label=f"z = {z:.0f} d")
+            if "velocity_z" in result.continuum:
+                ax1.plot(grid.x, -result.continuum["velocity_z"][:, j], "-", color=colour, lw=1.2)
+            ax1.plot(x_fine, -geometry.kinematic_velocity_z(x_fine, z), "--", color=colour, lw=1)
+        ax1.plot([], [], "k-", label="continuum (Fokker-Planck)")
+        ax1.plot([], [], "k--", label="kinematic Gaussian, var 2bz, b = L/2")
+        cfg = result.config
+        ax1.set(xlabel="x (d)", ylabel="downward grain velocity −u_z (d per step)",
+                title=f"u_z(x) profiles: L = {cfg.spot.step:g} d, "
+                      f"{int(result.attrs['realizations'])} realizations, ±1 s.e.")
+        ax1.legend(fontsize=8)
+        written = [save(fig, path)]
+        if result.tracers is not None:
+            written += [self.layers_figure(result, beside(path, "layers")),
+                        self.trajectories_figure(result, beside(path, "trajectories"))]
+        return written
+
+    def layers_figure(self, result, path, bands: int = 9) -> str:
+        """Tracers coloured by horizontal layer of their starting height, at several sampled
+        times of the first realization's drainage."""
+        t, cfg = result.tracers, result.config
+        samples = t["samples"]
+        width, height = cfg.geometry.width, cfg.geometry.height
+        layer = np.floor(samples[0, :, 1] / height * bands).astype(int) % 2
+        rows = sample_rows(len(samples))
+        fig, axes = plt.subplots(1, len(rows), figsize=(3.2 * len(rows), 4.6), sharey=True)
+        colours = np.array(["tab:blue", "tab:orange"])
+        size = max(0.5, min(8.0, 4000.0 / samples.shape[1]))
+        for ax, k in zip(np.atleast_1d(axes), rows):
+            ok = np.isfinite(samples[k, :, 0])
+            ax.scatter(samples[k, ok, 0], samples[k, ok, 1], s=size, c=colours[layer[ok]],
+                       linewidths=0)
+            ax.set(xlim=(-width / 2, width / 2), ylim=(0, height), aspect="equal",
+                   xlabel="x (d)", title=f"{int(t['step'][k])} spots\n{int((~ok).sum())} discharged")
+        np.atleast_1d(axes)[0].set_ylabel("z (d)")
+        fig.suptitle("tracers coloured by starting layer (first realization)")
+        return save(fig, path)
+
+    def trajectories_figure(self, result, path, count: int = 60) -> str:
+        """Trajectories of tracers spread over the silo (left) and the horizontal dispersion
+        against distance fallen with the fit 2 b_p Δz (right)."""
+        t, cfg = result.tracers, result.config
+        samples = t["samples"]
+        width, height = cfg.geometry.width, cfg.geometry.height
+        fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 5.2), gridspec_kw={"width_ratios": [1, 1.2]})
+        pick = np.linspace(0, samples.shape[1] - 1, min(count, samples.shape[1])).astype(int)
+        colours = plt.cm.viridis(np.linspace(0, 1, len(pick)))
+        for colour, i in zip(colours, pick):
+            ax0.plot(samples[:, i, 0], samples[:, i, 1], "-", color=colour, lw=0.8)
+            ax0.plot(samples[0, i, 0], samples[0, i, 1], "o", color=colour, ms=2)
+        ax0.set(xlim=(-width / 2, width / 2), ylim=(0, height), aspect="equal", xlabel="x (d)",
+                ylabel="z (d)", title=f"{len(pick)} tracer trajectories (dots: start)")
+        d = t["dispersion"]
+        ok = d["count"] >= 20
+        ax1.errorbar(d["fall"][ok], d["value"][ok], yerr=d["sem"][ok], fmt="o", ms=3,
+                     label="tracers (mirror pairs), ±1 s.e.")
+        if np.isfinite(t["b_p"]):
+            z = np.linspace(0, t["fit_fall"], 50)
+            ax1.plot(z, 2 * t["b_p"] * z, "k-",
+                     label=f"2 b_p Δz fitted for Δz ≤ {t['fit_fall']:.3g} d: b_p = {t['b_p']:.3g} d, "
+                           f"Pe = d/b_p = {1 / t['b_p']:.3g}")
+        ax1.set(xlabel="distance fallen Δz (d)", ylabel="horizontal dispersion ⟨δx²⟩ (d²)",
+                title="one tracer's horizontal dispersion (first realization)")
+        ax1.legend(fontsize=8)
+        return save(fig, path)
+
+    def bench_walks(self) -> list[BenchWalk]:
+        return [BenchWalk("seed", (), 1.0, _numpy_walk, _draws)]
+
+    def bench_tracers(self) -> BenchTracers:
+        # the default silo full of tracer grains; the bench's 4000 spots drain a seventh
+        return BenchTracers(("tracers.packing_fraction=0.8", "run.spots=100000",
+                             "tracers.sample_interval=1000"), _numpy_tracer_walk)
+
+
+def _numpy_walk(geometry: Silo, rng, spots) -> int:
+    """The plain-NumPy silo walk (``physics.reference``): its spot steps."""
+    out = reference.walk_box_seed_rule(rng, spots, geometry.step, (0.0, 1.0), geometry.x_left,
+                                       geometry.x_right, 0.0, geometry.height,
+                                       geometry.orifice_lo, geometry.orifice_hi, geometry.grid,
+                                       geometry.max_steps)
+    return out[5]
+
+
+def _draws(rng, spots, work) -> None:
+    """What the silo walk draws: a uniform per spot and two normals per step."""
+    kernels.bench.draw_like_box_walk(rng, spots, work)
+
+
+def _numpy_tracer_walk(geometry: Silo, rng, spots) -> int:
+    """The plain-NumPy silo walk with tracers, from the run's tracer starts: its updates."""
+    t = geometry.tracers
+    tx, tz = tr.initial_positions(rng, t.count, t.initial, geometry.x_left, geometry.x_right,
+                                  geometry.height)
+    updates, _, _ = reference.walk_box_tracers(rng, spots, geometry.step, geometry.x_left,
+                                               geometry.x_right, geometry.height,
+                                               geometry.orifice_lo, geometry.orifice_hi, tx, tz,
+                                               t.influence, geometry.max_steps)
+    return updates

@@ -1,15 +1,15 @@
-"""Ensembles of independent realizations, run by an executor (``mcspot.executors``).
+"""Ensembles of independent realizations, run by an executor that the caller passes in
+(``mcspot.engine.executors.make_executor``; the ensemble never builds one).
 
-Realization k draws from ``SeedSequence(seed, spawn_key=(k,))`` (what
-``SeedSequence(seed).spawn(n)[k]`` gives), so its numbers do not depend on which process
-ran it. Results are reduced in realization order, which makes the statistics bitwise
+An executor is any object with ``results(cfg, indices)``: an iterator over the
+``Realization``s of ``indices`` in that order, with ``close()`` to cancel what is still
+queued, and ``workers``. Results are reduced in realization order, which makes the statistics bitwise
 identical for any number of workers and any executor, and lets a run continue from its
 saved statistics (resume) to the same bits as a run that was never stopped.
 """
 from __future__ import annotations
 
 import contextlib
-import os
 import signal
 import threading
 import time
@@ -17,9 +17,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .config import Config
-from .geometry import make_geometry
-from .stats import RunningStats
+from ..config import Config
+from ..geometries import make_geometry
+from ..physics.stats import RunningStats
+from .realization import Realization, RealizationFailed, run_realization
 
 
 class RunInterrupted(Exception):
@@ -38,48 +39,6 @@ class RunFailed(RunInterrupted):
         super().__init__(result)
         self.args = (str(failure),)
         self.failure = failure
-
-
-def realization_seed(seed: int, index: int) -> np.random.SeedSequence:
-    return np.random.SeedSequence(seed, spawn_key=(index,))
-
-
-@dataclass
-class Realization:
-    index: int
-    fields: dict[str, np.ndarray]
-    visits: np.ndarray
-    counters: dict[str, int]
-    seconds: float
-    seed: int = 0
-    tracers: object = None      # the first realization's TracerRun, where there are tracers
-    scalars: dict = field(default_factory=dict)     # name -> this realization's value
-
-
-FAULT_ENV = "MCSPOT_FAULT"
-
-
-def _injected_fault(index: int) -> None:
-    """``MCSPOT_FAULT=K:exit`` makes the process running realization K die, ``K:raise``
-    makes it raise: how the tests exercise the crash handling of the executors."""
-    fault = os.environ.get(FAULT_ENV, "")
-    if fault.partition(":")[0] == str(index):
-        if fault.endswith(":exit"):
-            os._exit(70)
-        raise RuntimeError(f"fault injected by {FAULT_ENV}={fault}")
-
-
-def run_realization(cfg: Config, index: int) -> Realization:
-    """One realization: ``cfg.run.spots`` spots walked with the realization's own stream."""
-    _injected_fault(index)
-    start = time.perf_counter()
-    geometry = make_geometry(cfg)
-    rng = np.random.default_rng(realization_seed(cfg.run.seed, index))
-    sums = geometry.walk(rng, cfg.run.spots)
-    tracers = getattr(sums, "tracers", None) if index == cfg.run.first_realization else None
-    scalars = getattr(geometry, "realization_scalars", lambda _: {})(sums)
-    return Realization(index, geometry.fields(sums), sums.occupancy, sums.counters(),
-                       time.perf_counter() - start, cfg.run.seed, tracers, scalars)
 
 
 @contextlib.contextmanager
@@ -110,7 +69,7 @@ class EnsembleResult:
     complete: bool = False
     per_realization_steps: list[int] = field(default_factory=list)
     keys: list[tuple[int, int]] = field(default_factory=list)   # (seed, spawn key) each
-    tracers: object = None      # trajectories of the first realization (silo.TracerRun)
+    tracers: object = None      # trajectories of the first realization (a TracerRun)
     scalars: dict[str, list[float]] = field(default_factory=dict)   # per realization, in order
 
     @property
@@ -142,19 +101,15 @@ class EnsembleResult:
                    np.zeros(geometry.grid.shape))
 
 
-def resolve_workers(workers: int) -> int:
-    return workers if workers > 0 else (os.cpu_count() or 1)
-
-
 def warm_up(cfg: Config) -> None:
     """Compile the kernels once in this process (so forked workers inherit them)."""
     run_realization(cfg.replace(run={"spots": 1}), 0)
 
 
-def run_ensemble(cfg: Config, workers: int | None = None, progress=None, *, executor=None,
+def run_ensemble(cfg: Config, executor, progress=None, *,
                  previous: EnsembleResult | None = None, stop=None) -> EnsembleResult:
     """Run realizations ``first_realization`` .. ``first_realization + realizations - 1``
-    on ``executor`` (default: a process pool of ``workers``, else ``[run] workers``).
+    on ``executor`` (see the module notes; it stays open for the caller to close).
 
     ``previous``: the statistics of the first realizations of this same run (a resumed
     run); the run continues after them. ``progress(result)`` is called after each
@@ -162,15 +117,10 @@ def run_ensemble(cfg: Config, workers: int | None = None, progress=None, *, exec
     On KeyboardInterrupt the finished realizations come back inside ``RunInterrupted``; a
     realization that fails ends the run with ``RunFailed``, holding the ones before it.
     """
-    from .executors import RealizationFailed, make_executor
     n = cfg.run.realizations
     result = previous if previous is not None else EnsembleResult.empty(make_geometry(cfg))
     result.requested = n
     done = result.realizations
-    owned = executor is None
-    if owned:
-        count = resolve_workers(cfg.run.workers if workers is None else workers)
-        executor = make_executor("processes", max(1, min(count, n - done)))
     start, before = time.perf_counter(), result.wall_seconds
     first = cfg.run.first_realization
     stream = None
@@ -194,8 +144,6 @@ def run_ensemble(cfg: Config, workers: int | None = None, progress=None, *, exec
     finally:
         if stream is not None:
             stream.close()          # cancels the tasks still queued
-        if owned:
-            executor.close()
     result.complete = True
     result.wall_seconds = before + time.perf_counter() - start
     return result

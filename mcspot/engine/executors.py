@@ -27,21 +27,12 @@ import signal
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
-from .config import Config, ConfigError
-from .ensemble import run_realization
+from ..config import Config, ConfigError
+from .realization import RealizationFailed, run_realization
 
 EXECUTORS = ("processes", "dask")
 PINNED_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
               "OPENBLAS_NUM_THREADS": "1"}
-
-
-class RealizationFailed(Exception):
-    """A realization that could not be computed; the ones before it were delivered."""
-
-    def __init__(self, index: int, seed: int, reason: str):
-        super().__init__(f"realization {index} (seed {seed}, spawn key ({index},)) failed: "
-                         f"{reason}")
-        self.index, self.seed, self.reason = index, seed, reason
 
 
 def _describe(exc: BaseException) -> str:
@@ -219,6 +210,11 @@ class DaskExecutor(SerialExecutor):
         self.client.close()
         if self.cluster is not None:
             self.cluster.close()
+
+
+def resolve_workers(workers: int) -> int:
+    """``[run] workers``: 0 is one per core."""
+    return workers if workers > 0 else (os.cpu_count() or 1)
 
 
 def make_executor(kind: str = "processes", workers: int = 1, scheduler: str | None = None):

@@ -1,4 +1,4 @@
-"""Grain tracers in the silo: what they mean (the kernels only move arrays).
+"""Grain tracers, in any cell: what they mean (the kernels only move arrays).
 
 Influence functions (docs/physics.md §6). A spot of free area V_s stepping ΔR moves the
 tracer at p by −w(|p − m|) ΔR, m the step's credit point. w is normalised so that the grain
@@ -16,13 +16,16 @@ w₀ = V_s / (φ_p (2π)^{3/2} σ³ (erf(a/√2) − √(2/π) a e^{−a²/2})) 
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from math import erf
 
 import numpy as np
 
-from . import kernels
+from .. import kernels
 
+GRAIN_AREA = math.pi / 4         # one grain of diameter d, in d^2
+GRAIN_VOLUME = math.pi / 6       # one grain of diameter d, in d^3 (the 3D cells)
 GAUSSIAN_SIGMA = 0.5        # σ / R_s of the truncated Gaussian
 FIT_FALL = 0.2             # b_p is fitted over falls up to this fraction of the silo height
 SKIN = 0.3                 # a tracer leaves its sorted slot when it has moved SKIN · R_s
@@ -106,6 +109,14 @@ class Influence:
         return w.reshape(2 * nx + 1, oversample, 2 * nz + 1, oversample).sum(axis=(1, 3))
 
 
+def tracer_number(tracers, size: float, grain: float = GRAIN_AREA) -> int:
+    """Tracers in a cell of ``size`` (an area, or a volume with ``grain`` = ``GRAIN_VOLUME``)
+    by the [tracers] settings: ``count``, or as many grains as fill its ``packing_fraction``."""
+    if tracers.packing_fraction > 0:
+        return int(round(tracers.packing_fraction * size / grain))
+    return tracers.count
+
+
 @dataclass(frozen=True)
 class TracerSetup:
     """The tracers of a run (``[spot]`` influence and ``[tracers]``)."""
@@ -118,8 +129,7 @@ class TracerSetup:
     def from_config(cls, cfg, extent: float, dimension: int = 2) -> "TracerSetup | None":
         """The tracers of a cell of area (``dimension`` 2) or volume (3) ``extent``; None
         where the run has none."""
-        from .config import GRAIN_AREA, GRAIN_VOLUME
-        n = cfg.tracers.number(extent, GRAIN_AREA if dimension == 2 else GRAIN_VOLUME)
+        n = tracer_number(cfg.tracers, extent, GRAIN_AREA if dimension == 2 else GRAIN_VOLUME)
         if not n:
             return None
         sp = cfg.spot

@@ -41,10 +41,10 @@ from dataclasses import dataclass
 import h5py
 import numpy as np
 
-from . import SCHEMA_VERSION, __version__
-from .config import Config, ConfigError, defaults_for, from_dict, merge
-from .grid import Grid
-from .stats import RunningStats
+from .._version import SCHEMA_VERSION, __version__
+from ..config import Config, ConfigError, defaults_for, from_dict, merge
+from ..physics.grid import Grid
+from ..physics.stats import RunningStats
 
 PROGRAM = "mcspot"
 
@@ -55,6 +55,7 @@ class ResultFileError(Exception):
 
 @dataclass
 class FieldStats:
+    """One field's ensemble statistics per bin."""
     mean: np.ndarray
     sem: np.ndarray
     count: np.ndarray
@@ -62,9 +63,22 @@ class FieldStats:
     units: str
     description: str
 
+    @classmethod
+    def of(cls, stats: RunningStats, units: str, description: str) -> "FieldStats":
+        return cls(stats.mean, stats.sem, np.full(stats.mean.shape, stats.count, dtype=np.int64),
+                   stats.m2, units, description)
+
+
+# the /run entries that are datasets; the others are attributes
+RUN_DATASETS = ("spawn_keys", "realization_seeds", "steps_per_realization")
+
 
 @dataclass
 class ResultFile:
+    """What a result file holds, as ``write_result`` takes it and ``read_result`` gives it
+    back: ``run`` has the /run attributes and RUN_DATASETS, ``attrs`` the root attributes
+    (``write_result`` takes ``complete`` and ``realizations_requested`` from it and sets the
+    others), ``analysis`` the geometry's analysis (None: none)."""
     path: str
     config: Config
     grid: Grid
@@ -77,6 +91,11 @@ class ResultFile:
     run: dict
     attrs: dict
     tracers: dict | None = None
+    analysis: dict | None = None
+
+    @property
+    def realizations(self) -> int:
+        return int(next(iter(self.fields.values())).count.flat[0]) if self.fields else 0
 
 
 def _dataset(group, name, data):
@@ -89,14 +108,8 @@ def _attach(dataset, grid_group):
         dataset.dims[dim].label = axis
 
 
-def write_result(path, cfg: Config, grid: Grid, stats: dict[str, RunningStats],
-                 field_meta: dict[str, tuple[str, str]], visits: np.ndarray,
-                 continuum: dict[str, np.ndarray], continuum_attrs: dict,
-                 nuisance_name: str, nuisance_response: dict[str, np.ndarray], run_attrs: dict, spawn_keys: np.ndarray, steps_per_realization,
-                 complete: bool, realization_seeds=None, tracers: dict | None = None,
-                 analysis: dict | None = None) -> None:
-    """Write a result file atomically: into ``path.tmp-PID``, then renamed to ``path``.
-    ``realization_seeds``: the master seed of each realization (default: ``[run] seed``).
+def write_result(path, result: ResultFile) -> None:
+    """Write ``result`` atomically: into ``path.tmp-PID``, then renamed to ``path``.
 
     The file is built in memory and then written with plain file I/O, so that a full disk
     is an ordinary ``OSError`` (HDF5 itself does not recover cleanly from failed writes)."""
@@ -104,6 +117,7 @@ def write_result(path, cfg: Config, grid: Grid, stats: dict[str, RunningStats],
     directory = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(directory):
         raise ResultFileError(f"{path}: cannot write, folder {directory!r} does not exist")
+    cfg, grid = result.config, result.grid
     image = io.BytesIO()
     with h5py.File(image, "w") as f:
         f.attrs["program"] = PROGRAM
@@ -111,9 +125,10 @@ def write_result(path, cfg: Config, grid: Grid, stats: dict[str, RunningStats],
         f.attrs["schema_version"] = SCHEMA_VERSION
         f.attrs["config_json"] = cfg.to_json()
         f.attrs["seed"] = cfg.run.seed
-        f.attrs["realizations"] = next(iter(stats.values())).count
-        f.attrs["realizations_requested"] = cfg.run.realizations
-        f.attrs["complete"] = bool(complete)
+        f.attrs["realizations"] = result.realizations
+        f.attrs["realizations_requested"] = result.attrs.get("realizations_requested",
+                                                             cfg.run.realizations)
+        f.attrs["complete"] = bool(result.attrs["complete"])
         f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
         f.attrs["length_unit"] = "grain diameter d"
         f.attrs["time_unit"] = "spot step"
@@ -129,46 +144,41 @@ def write_result(path, cfg: Config, grid: Grid, stats: dict[str, RunningStats],
             e = _dataset(g, f"{axis}_edges", edges)
             e.attrs["units"] = "d"
         fg = f.create_group("fields")
-        for name, s in stats.items():
-            units, description = field_meta[name]
+        for name, s in result.fields.items():
             group = fg.create_group(name)
-            group.attrs["units"] = units
-            group.attrs["description"] = description
-            for key, data in (("mean", s.mean), ("sem", s.sem),
-                              ("count", np.full(s.mean.shape, s.count, dtype=np.int64)),
+            group.attrs["units"] = s.units
+            group.attrs["description"] = s.description
+            for key, data in (("mean", s.mean), ("sem", s.sem), ("count", s.count),
                               ("m2", s.m2)):
                 _attach(_dataset(group, key, data), g)
         c = f.create_group("counts")
-        d = _dataset(c, "visits", visits)
+        d = _dataset(c, "visits", result.visits)
         d.attrs["description"] = "spot-step midpoints credited to each bin, all realizations"
         _attach(d, g)
         cg = f.create_group("continuum")
-        for key, value in continuum_attrs.items():
+        for key, value in result.continuum_attrs.items():
             cg.attrs[key] = value
-        for name, data in continuum.items():
+        for name, data in result.continuum.items():
             d = _dataset(cg, name, data)
-            if name in field_meta:
-                d.attrs["units"] = field_meta[name][0]
+            if name in result.fields:
+                d.attrs["units"] = result.fields[name].units
             _attach(d, g)
-        if nuisance_response:
+        if result.nuisance_response:
             sg = cg.create_group("nuisance")
-            sg.attrs["name"] = nuisance_name
+            sg.attrs["name"] = result.nuisance_name
             sg.attrs["description"] = ("change of each continuum field per unit of the "
                                        "nuisance parameter (docs/physics.md §5)")
-            for name, data in nuisance_response.items():
+            for name, data in result.nuisance_response.items():
                 _attach(_dataset(sg, name, data), g)
         r = f.create_group("run")
-        for key, value in run_attrs.items():
-            r.attrs[key] = value
-        keys = np.asarray(spawn_keys, dtype=np.int64)
-        _dataset(r, "spawn_keys", keys)
-        if realization_seeds is None:
-            realization_seeds = np.full(len(keys), cfg.run.seed)
-        _dataset(r, "realization_seeds", np.asarray(realization_seeds, dtype=np.int64))
-        _dataset(r, "steps_per_realization",
-                 np.asarray(steps_per_realization, dtype=np.int64))
-        if tracers is not None:
-            _write_h5md(f, tracers)
+        for key, value in result.run.items():
+            if key not in RUN_DATASETS:
+                r.attrs[key] = value
+        for key in RUN_DATASETS:
+            _dataset(r, key, np.asarray(result.run[key], dtype=np.int64))
+        if result.tracers is not None:
+            _write_h5md(f, result.tracers)
+        analysis = result.analysis
         if analysis:
             a = f.create_group("analysis")
             a.attrs["description"] = ("geometry-specific results of the ensemble average "
@@ -194,7 +204,7 @@ def write_result(path, cfg: Config, grid: Grid, stats: dict[str, RunningStats],
 
 
 def _write_h5md(f, t: dict) -> None:
-    """Trajectories in H5MD 1.1 layout; ``t`` as made by ``Silo.tracer_summary``."""
+    """Trajectories in H5MD 1.1 layout; ``t`` as a geometry's ``tracer_summary`` makes it."""
     h = f.create_group("h5md")
     h.attrs["version"] = np.array([1, 1], dtype=np.int32)
     h.create_group("author").attrs["name"] = "mcspot"
@@ -306,6 +316,11 @@ def read_result(path) -> ResultFile:
             group = f["continuum"].get("nuisance")
             response = {} if group is None else {name: d[()] for name, d in group.items()}
             nuisance_name = "" if group is None else str(group.attrs["name"])
+            analysis = None
+            if "analysis" in f:
+                a = f["analysis"]
+                analysis = {**{k: v for k, v in a.attrs.items() if k != "description"},
+                            **{k: d[()] for k, d in a.items()}}
             return ResultFile(path, cfg, grid, fields, continuum, dict(f["continuum"].attrs),
                               response, nuisance_name,
                               f["counts/visits"][()],
@@ -315,7 +330,7 @@ def read_result(path) -> ResultFile:
                                    "realization_seeds",
                                    np.full(len(f["run/spawn_keys"]), cfg.run.seed))[()],
                                "steps_per_realization": f["run/steps_per_realization"][()]},
-                              dict(f.attrs), _read_h5md(f))
+                              dict(f.attrs), _read_h5md(f), analysis)
     except ResultFileError:
         raise
     except (KeyError, OSError, ValueError, TypeError, ConfigError) as exc:

@@ -15,13 +15,13 @@ import time
 
 import numpy as np
 
+from ..config import Config, ConfigError, differences
+from ..geometries import make_geometry
+from ..io.results import FieldStats, ResultFile, ResultFileError, read_result, write_result
+from ..physics.stats import RunningStats
+from ..physics.tracers import TracerRun
 from .adaptive import Target, figure_of_merit
-from .config import Config, ConfigError, differences
 from .ensemble import EnsembleResult, RunFailed, RunInterrupted, run_ensemble
-from .geometry import make_geometry
-from .io import ResultFile, ResultFileError, read_result, write_result
-from .silo import TracerRun
-from .stats import RunningStats
 
 
 def tracer_run_from_file(stored: dict) -> TracerRun:
@@ -42,22 +42,33 @@ def default_output_path(cfg: Config, run_file: str | os.PathLike | None) -> str:
 
 def save(cfg: Config, path, result: EnsembleResult, continuum, response, refine: int,
          extra: dict | None = None) -> None:
+    """Write the ensemble so far, with the continuum, to ``path`` (``result_file``)."""
+    write_result(path, result_file(cfg, path, result, continuum, response, refine, extra))
+
+
+def result_file(cfg: Config, path, result: EnsembleResult, continuum, response, refine: int,
+                extra: dict | None = None) -> ResultFile:
+    """What the result file of ``result`` holds; ``extra``: more /run attributes."""
     geometry = make_geometry(cfg)
     seeds, keys = (np.array(column, dtype=np.int64).reshape(-1)
                    for column in zip(*result.keys)) if result.keys else ([], [])
-    write_result(
-        path, cfg, geometry.grid, result.stats, geometry.FIELDS, result.visits, continuum,
+    done = bool(result.stats) and next(iter(result.stats.values())).count >= 2
+    return ResultFile(
+        os.fspath(path), cfg, geometry.grid,
+        {name: FieldStats.of(s, *geometry.FIELDS[name]) for name, s in result.stats.items()},
+        continuum,
         {"method": "finite volumes, central fluxes, Richardson-extrapolated from two grids",
-         "refine": refine}, geometry.NUISANCE, response,
+         "refine": refine}, response, geometry.NUISANCE, result.visits,
         {**result.counters, "counters": sorted(result.counters),
          "compute_seconds": result.compute_seconds, "wall_seconds": result.wall_seconds,
-         **scalar_attrs(result.scalars), **(extra or {})},
-        np.asarray(keys, dtype=np.int64)[:, None], result.per_realization_steps,
-        complete=result.complete, realization_seeds=seeds,
-        tracers=None if result.tracers is None else
+         **scalar_attrs(result.scalars), **(extra or {}),
+         "spawn_keys": np.asarray(keys, dtype=np.int64)[:, None],
+         "realization_seeds": np.asarray(seeds, dtype=np.int64),
+         "steps_per_realization": np.asarray(result.per_realization_steps, dtype=np.int64)},
+        {"complete": result.complete, "realizations_requested": cfg.run.realizations},
+        None if result.tracers is None else
         geometry.tracer_summary(result.tracers, result.scalars.get("b_p", ())),
-        analysis=geometry.analysis(result.stats, continuum)
-        if result.stats and next(iter(result.stats.values())).count >= 2 else None)
+        geometry.analysis(result.stats, continuum) if done else None)
 
 
 def scalar_attrs(scalars: dict[str, list[float]]) -> dict:
@@ -125,9 +136,10 @@ def check_writable(path, overwrite: bool) -> None:
         raise ResultFileError(f"{path}: cannot write: {exc.strerror or exc}") from None
 
 
-def run(cfg: Config, path, workers: int | None = None, progress=None, *, executor=None,
-        resume: bool = False, overwrite: bool = False) -> EnsembleResult:
-    """Run ``cfg`` and write ``path`` (``resume``: continue the run stored in ``path``).
+def run(cfg: Config, path, executor, progress=None, *, resume: bool = False,
+        overwrite: bool = False) -> EnsembleResult:
+    """Run ``cfg`` on ``executor`` and write ``path`` (``resume``: continue the run stored
+    in ``path``).
 
     If interrupted, or a realization fails, the finished realizations are written (marked
     incomplete) before ``RunInterrupted`` (or ``RunFailed``) propagates.
@@ -157,8 +169,7 @@ def run(cfg: Config, path, workers: int | None = None, progress=None, *, executo
             last = time.monotonic()
 
     try:
-        result = run_ensemble(cfg, workers, checkpoint, executor=executor, previous=previous,
-                              stop=target)
+        result = run_ensemble(cfg, executor, checkpoint, previous=previous, stop=target)
     except RunInterrupted as stop:
         extra = {}
         if isinstance(stop, RunFailed):

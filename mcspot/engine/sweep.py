@@ -13,8 +13,8 @@ import itertools
 import json
 import os
 
-from .config import DEFAULTS, Config, ConfigError, from_dict, merge, parse_assignment
-from .io import ResultFileError, remove_quietly
+from ..config import Config, ConfigError, defaults_for, from_dict, merge, parse_assignment
+from ..io.results import ResultFileError, remove_quietly
 
 INDEX = "index.json"
 
@@ -73,7 +73,8 @@ def read_index(folder) -> dict:
         with open(path) as fh:
             index = json.load(fh)
         for entry in index["points"]:
-            entry["config_obj"] = from_dict(merge(DEFAULTS, entry["config"]))
+            entry["config_obj"] = from_dict(merge(defaults_for(entry["config"]["geometry"]["kind"]),
+                                                   entry["config"]))
         return index
     except OSError as exc:
         raise ResultFileError(f"{path}: cannot read: {exc.strerror or exc}") from None

@@ -21,11 +21,15 @@ from functools import cached_property
 
 import numpy as np
 
-from . import kernels, tracers as tr
-from .config import Config
-from .cells import ClosedCellSums
-from .grid import Grid
-from .stats import weighted_line_slope
+from .. import kernels, registry
+from ..config import Config, ConfigError, Setting, fmt, non_negative, positive
+from ..physics import reference, tracers as tr
+from ..physics.grid import Grid
+from ..physics.stats import weighted_line_slope
+from ..physics.tracers import GRAIN_VOLUME, tracer_number
+from ..plotting import plt, save
+from .base import (CLOSED_CELL, EXCLUDE_WALLS, TRACER_SETTINGS_3D, BenchWalk, ClosedCellSums,
+                   Geometry, check_box, check_seed_rule_only, check_tracers)
 
 FIELDS = {
     "spot_density": ("1", "spot density, mean 1 over the cross-section"),
@@ -41,9 +45,30 @@ TABLE_NODES = 8193
 SMOOTHING_SUBCELLS = 8       # fine cells per bin and direction on which ŵ * u_y is computed
 
 
+@registry.register
 @dataclass(frozen=True, eq=False)
-class LinearSplitBottom:
+class LinearSplitBottom(Geometry):
+    kind = "linear_split_bottom"
     NUISANCE = "outer amplitude - 1"
+    SETTINGS = {
+        "geometry": {
+            "width": Setting(40.0, float, "a width > 0 (grain diameters)", positive),
+            "height": Setting(30.0, float, "a filling height > 0 (grain diameters)", positive),
+            "alpha": Setting(0.05, float, "alpha > 0 (lateral drift -alpha x toward the "
+                             "centre)", positive),
+            "shear_drift": Setting(0.5, float, "a drift >= 0 along y far from the centre",
+                                   non_negative),
+            "shear_width": Setting(5.0, float, "a width > 0 of the tanh shear profile (d)",
+                                   positive),
+        },
+        "linear": {**CLOSED_CELL,
+                   "tracer_length": Setting(20.0, float, "a length > 0 (grain diameters) of "
+                                            "the periodic tracer box along y, above 2 [spot] "
+                                            "radius", positive)},
+        "compare": EXCLUDE_WALLS,
+        **TRACER_SETTINGS_3D,
+    }
+    DEFAULTS = {"linear": {"burn_in": 20}}
 
     width: float
     height: float
@@ -63,6 +88,20 @@ class LinearSplitBottom:
     @property
     def FIELDS(self) -> dict:
         return {**FIELDS, **TRACER_FIELDS} if self.tracers else FIELDS
+
+    @classmethod
+    def check(cls, c: Config) -> None:
+        check_box(c)
+        check_seed_rule_only(c, "the linear cell has a prescribed drift, not a stress field")
+        g, length = c.geometry, c.linear.tracer_length
+        volume = g.width * g.height * length
+        if tracer_number(c.tracers, volume, GRAIN_VOLUME) and c.spot.radius >= length / 2:
+            raise ConfigError(f"[linear] tracer_length = {fmt(length)}: must exceed twice "
+                              f"[spot] radius = {fmt(c.spot.radius)} (the tracer box is "
+                              f"periodic in y, and a spot must not reach a tracer twice)")
+        check_tracers(c, volume, f"{g.width:g} x {length:g} x {g.height:g} d tracer box",
+                      "half the smaller of width and height", min(g.width, g.height) / 2,
+                      GRAIN_VOLUME, 3)
 
     @classmethod
     def from_config(cls, cfg: Config) -> "LinearSplitBottom":
@@ -292,3 +331,74 @@ class LinearSplitBottom:
         out["lateral_variance"] = float((x * x * profile).sum() / profile.sum() - sheppard)
         out["lateral_variance_continuum"] = float((x * x * cont).sum() / cont.sum() - sheppard)
         return out
+
+    @staticmethod
+    def analysis_lines(a: dict) -> list[str]:
+        slope = (f"{a['slope']:.5f} ± {a['slope_sem']:.5f} per d over "
+                 f"{a['slope_range'][0]:g} <= z <= {a['slope_range'][-1]:g}"
+                 if a["slope_range"] else "not fitted (fewer than two heights measured to 10 %)")
+        return [f"centre-plane slope of ln rho: {slope} "
+                f"(2/L = {a['slope_expected']:.5f}); lateral variance "
+                f"{a['lateral_variance']:.3f} d² (continuum "
+                f"{a['lateral_variance_continuum']:.3f}, L/(2 alpha) = "
+                f"{a['lateral_variance_expected']:g}); density ratio over the filling height "
+                f"e^(2H/L) = {a['density_ratio_continuum']:.3g}"]
+
+    def figure(self, result, path) -> list[str]:
+        """Linear split-bottom cell: ln ρ(z) in the centre plane against 2z/L (seed Eq. 5); the
+        density and the along-cell velocity u_y across the cell at the highest compared height."""
+        geometry = self
+        grid, step = result.grid, geometry.step
+        analysis = geometry.analysis(result.fields, result.continuum)
+        cols = geometry.centre_columns()
+        rho = result.fields["spot_density"]
+        mean = rho.mean[cols].mean(axis=0)
+        sem = np.sqrt((rho.sem[cols] ** 2).mean(axis=0) / len(cols))
+        fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(12, 5))
+        ok = mean > 0
+        ax0.errorbar(grid.z[ok], np.log(mean[ok]), yerr=sem[ok] / mean[ok], fmt="o", ms=3,
+                     label="Monte Carlo, centre plane")
+        cont = result.continuum["spot_density"][cols].mean(axis=0)
+        ax0.plot(grid.z, np.log(cont), "k-", lw=1, label="continuum")
+        ax0.plot(grid.z, np.log(cont[-1]) + 2 * (grid.z - grid.z[-1]) / step, "r--", lw=1,
+                 label="slope 2/L (seed Eq. 5)")
+        ax0.set(xlabel="z (d)", ylabel="ln ρ", ylim=(np.log(cont[-1]) - 2 * geometry.height / step,
+                                                    np.log(cont[-1]) + 1),
+                title=f"centre plane: slope {analysis['slope']:.4f} ± {analysis['slope_sem']:.4f} "
+                      f"per d, 2/L = {2 / step:.4f}")
+        ax0.legend(fontsize=8)
+        top = np.flatnonzero(grid.z <= geometry.height - geometry.exclude_walls * step)[-1]
+        ax1.errorbar(grid.x, rho.mean[:, top], yerr=rho.sem[:, top], fmt="o", ms=3,
+                     label="ρ, Monte Carlo")
+        ax1.plot(grid.x, result.continuum["spot_density"][:, top], "k-", lw=1, label="ρ, continuum")
+        uy = result.fields["velocity_y"]
+        ax1.errorbar(grid.x, uy.mean[:, top], yerr=uy.sem[:, top], fmt="s", ms=3,
+                     label="u_y, Monte Carlo")
+        ax1.plot(grid.x, result.continuum["velocity_y"][:, top], "k--", lw=1, label="u_y, continuum")
+        ax1.set(xlabel="x (d)", ylabel="density (mean 1) / velocity (d per step)",
+                title=f"across the cell at z = {grid.z[top]:g} d: lateral variance "
+                      f"{analysis['lateral_variance']:.2f} d², L/(2α) = "
+                      f"{analysis['lateral_variance_expected']:g} d²")
+        ax1.legend(fontsize=8)
+        return [save(fig, path)]
+
+    def bench_walks(self) -> list[BenchWalk]:
+        return [BenchWalk("seed", ("linear.burn_in=0", "linear.steps=50"), 1 / 300,
+                          _numpy_walk, _draws)]
+
+
+def _numpy_walk(geometry: LinearSplitBottom, rng, spots) -> int:
+    """The plain-NumPy closed-box walk (``physics.reference``): its walk parts."""
+    x, z = geometry.initial_positions(rng, spots)
+    table, x0, dx = geometry.drift_table
+    g = geometry.grid
+    _, steps = reference.walk_closed_box(rng, x, z, geometry.burn_in, geometry.steps,
+                                         geometry.substeps, geometry.step, g.x_lo, g.x_hi,
+                                         g.z_lo, g.z_hi, table, x0, dx, g)
+    return steps * geometry.substeps
+
+
+def _draws(rng, spots, work) -> None:
+    """Three normals a part: two per part, then two per pair of parts."""
+    kernels.bench.draw_like_annulus_walk(rng, work, True)
+    kernels.bench.draw_like_annulus_walk(rng, (work + 1) // 2, True)

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .config import Config, ConfigError
-from .stats import RunningStats
+from ..config import Config, ConfigError
+from ..physics.stats import RunningStats
 
 MIN_REALIZATIONS = 10
 

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import os
 
-from .config import ConfigError, differences
-from .io import read_result
-from .run import check_writable, ensemble_from_file, save
+from ..config import ConfigError, differences
+from ..io.results import read_result
+from .runner import check_writable, ensemble_from_file, save
 
 # what may differ between runs that are merged: how many realizations, which, how computed
 MERGEABLE = {"run": ("realizations", "seed", "workers", "first_realization", "target_field",

@@ -22,13 +22,16 @@ from functools import cached_property
 
 import numpy as np
 
-from . import kernels, tracers as tr
-from .config import Config
-from .continuum import solve_annulus_zero_radial_flux
-from .cells import ClosedCellSums
-from .grid import Grid
-from .stats import weighted_line_slope
-from .stress import bias_direction, couette_stress, slip_angle
+from .. import kernels, registry
+from ..config import Config, ConfigError, Setting, fmt, one_of, positive
+from ..physics import reference, tracers as tr
+from ..physics.continuum import solve_annulus_zero_radial_flux
+from ..physics.grid import Grid
+from ..physics.stats import weighted_line_slope
+from ..physics.stress import bias_direction, couette_psi, couette_stress, slip_angle
+from ..plotting import plt, save
+from .base import (CLOSED_CELL, EXCLUDE_WALLS, FRICTION_ANGLE, TRACER_SETTINGS, BenchWalk,
+                   ClosedCellSums, Geometry, check_backward_fraction, check_tracers)
 
 FIELDS = {
     "spot_density": ("1", "spot density, mean 1 over the annulus"),
@@ -47,9 +50,25 @@ RULES = {"seed": kernels.SEED_RULE, "slipline": kernels.SLIPLINE_RULE}
 STEP_TABLE_NODES = 16385
 
 
+@registry.register
 @dataclass(frozen=True, eq=False)
-class Couette:
+class Couette(Geometry):
+    kind = "couette"
     NUISANCE = "outer amplitude - 1"
+    SETTINGS = {
+        "geometry": {
+            "inner_radius": Setting(30.0, float, "a radius > 0 (grain diameters)", positive),
+            "outer_radius": Setting(60.0, float, "a radius > inner_radius (grain diameters)",
+                                    positive),
+            "rotation": Setting(1, int, "+1 (inner wall turns counter-clockwise) or -1",
+                                one_of(1, -1)[0]),
+        },
+        "material": FRICTION_ANGLE,
+        "couette": {**CLOSED_CELL,
+                    "theta_bins": Setting(1, int, "an integer >= 1 (azimuthal bins)", positive)},
+        "compare": EXCLUDE_WALLS,
+        **TRACER_SETTINGS,
+    }
 
     inner_radius: float
     outer_radius: float
@@ -69,6 +88,24 @@ class Couette:
     @property
     def FIELDS(self) -> dict:
         return {**FIELDS, **TRACER_FIELDS} if self.tracers else FIELDS
+
+    @classmethod
+    def check(cls, c: Config) -> None:
+        g, L = c.geometry, c.spot.step
+        if g.outer_radius <= g.inner_radius:
+            raise ConfigError(f"[geometry] outer_radius = {fmt(g.outer_radius)}: must exceed "
+                              f"[geometry] inner_radius = {fmt(g.inner_radius)}")
+        gap = g.outer_radius - g.inner_radius
+        if L >= gap:
+            raise ConfigError(f"[spot] step = {fmt(L)}: must be smaller than the gap "
+                              f"outer_radius - inner_radius = {gap:g}")
+        if c.grid.spacing > gap:
+            raise ConfigError(f"[grid] spacing = {fmt(c.grid.spacing)}: must not exceed the "
+                              f"gap outer_radius - inner_radius = {gap:g}")
+        check_backward_fraction(c)
+        check_tracers(c, math.pi * (g.outer_radius ** 2 - g.inner_radius ** 2),
+                      f"annulus {g.inner_radius:g} < r < {g.outer_radius:g} d",
+                      "half the gap outer_radius - inner_radius", gap / 2)
 
     @classmethod
     def from_config(cls, cfg: Config) -> "Couette":
@@ -290,3 +327,90 @@ class Couette:
         out["continuum_decay_length"] = -1.0 / slope
         return out
 
+    @staticmethod
+    def analysis_lines(a: dict) -> list[str]:
+        lo, hi = a["decay_length_range"]
+        return [f"u_theta decay length over {lo:g} <= r <= {hi:g}: Monte Carlo "
+                f"{a['decay_length']:.4g} ± {a['decay_length_sem']:.2g} d "
+                f"({a['decay_length'] / a['step']:.4f} L), continuum "
+                f"{a['continuum_decay_length']:.4g} d "
+                f"({a['continuum_decay_length'] / a['step']:.4f} L)"]
+
+    def figure(self, result, path) -> list[str]:
+        """Seed Fig. 2 (drift field on a quarter of the cell; u_θ(r) on a log scale, Monte Carlo
+        and continuum) and seed Fig. 6 (angle from r̂ to the minor principal stress)."""
+        cfg, grid, geometry = result.config, result.grid, self
+        r_in, r_out, step = geometry.inner_radius, geometry.outer_radius, geometry.step
+        fig, (ax0, ax1, ax2) = plt.subplots(1, 3, figsize=(16, 5.2))
+
+        radii = np.linspace(r_in + 0.02 * (r_out - r_in), r_out, 9)
+        angles = np.linspace(0.0, math.pi / 2, 10)
+        d = geometry.drift_direction(radii)
+        rr, tt = np.meshgrid(radii, angles, indexing="ij")
+        dr, dt = d[:, 0][:, None], d[:, 1][:, None]
+        ux = dr * np.cos(tt) - dt * np.sin(tt)
+        uy = dr * np.sin(tt) + dt * np.cos(tt)
+        ax0.quiver(rr * np.cos(tt), rr * np.sin(tt), ux, uy, color="tab:blue", angles="xy",
+                   scale_units="xy", scale=1.0 / (0.6 * (r_out - r_in) / 9), width=0.004)
+        arc = np.linspace(0, math.pi / 2, 100)
+        for radius, label in ((r_in, "inner wall (driven)"), (r_out, "outer wall")):
+            ax0.plot(radius * np.cos(arc), radius * np.sin(arc), "k-", lw=1.5 if radius == r_in else 1)
+        ax0.set(aspect="equal", xlabel="x (d)", ylabel="y (d)",
+                title=f"drift direction d̂, φ = {cfg.material.friction_angle:g}°")
+
+        sem = result.fields["velocity_theta"].sem.mean(axis=1) / math.sqrt(grid.nz)
+        mean = result.fields["velocity_theta"].mean.mean(axis=1)
+        ok = mean > 0
+        ax1.errorbar(grid.x[ok] - r_in, mean[ok], yerr=sem[ok], fmt="o", ms=3,
+                     label=f"Monte Carlo ({cfg.walk.rule} rule, {cfg.walk.substeps} sub-step"
+                           f"{'s' if cfg.walk.substeps > 1 else ''})")
+        ax1.plot(grid.x - r_in, result.continuum["velocity_theta"][:, 0], "k-", lw=1.2,
+                 label="continuum")
+        analysis = self.analysis(result.fields, result.continuum)
+        ax1.set(yscale="log", xlabel="r − R_i (d)", ylabel="u_θ / inner-wall speed",
+                xlim=(0, min(r_out - r_in, 8 * step)),
+                title=f"azimuthal velocity: decay length {analysis['decay_length'] / step:.3f} L "
+                      f"(continuum {analysis['continuum_decay_length'] / step:.3f} L)")
+        positive = mean[ok]
+        if positive.size:
+            ax1.set_ylim(max(positive.min(), 1e-6), 2)
+        ax1.legend(fontsize=8)
+
+        r = np.linspace(r_in, r_out, 400)
+        minor = couette_psi(r, r_in, geometry.friction_angle, geometry.rotation) + math.pi / 2
+        ax2.plot(r / r_in, minor, "k-", label="MCP: angle from r̂ to minor principal stress")
+        for value, name in ((math.pi / 4, "π/4"), (3 * math.pi / 4, "3π/4")):
+            ax2.axhline(value, ls="--", color="tab:red", lw=1)
+            ax2.text(r[-1] / r_in, value, " " + name + " (co-axial)", va="bottom", ha="right",
+                     color="tab:red", fontsize=8)
+        ax2.set(xlabel="r / R_i", ylabel="angle (rad)", ylim=(0, math.pi),
+                title="co-axiality (seed Fig. 6)")
+        ax2.legend(fontsize=8, loc="lower left")
+        return [save(fig, path)]
+
+    def bench_walks(self) -> list[BenchWalk]:
+        settings = ("couette.burn_in=0", "couette.steps=50", "walk.substeps=16",
+                    "grid.spacing=0.5")
+        return [BenchWalk("seed", settings, 1 / 300, _numpy_walk, _draws_seed),
+                BenchWalk("slipline", settings, 1 / 300, _numpy_walk, _draws_slipline)]
+
+
+def _numpy_walk(geometry: Couette, rng, spots) -> int:
+    """The plain-NumPy annulus walk (``physics.reference``): its walk parts."""
+    x, y = geometry.initial_positions(rng, spots)
+    table, r0, dr = geometry.step_table
+    _, steps = reference.walk_annulus(rng, geometry.rule, x, y, geometry.burn_in,
+                                      geometry.steps, geometry.substeps, geometry.step,
+                                      geometry.backward, geometry.inner_radius,
+                                      geometry.outer_radius, table, r0, dr, geometry.grid)
+    return steps * geometry.substeps
+
+
+def _draws_seed(rng, spots, work) -> None:
+    """Two normals per part."""
+    kernels.bench.draw_like_annulus_walk(rng, work, True)
+
+
+def _draws_slipline(rng, spots, work) -> None:
+    """Two uniforms per part."""
+    kernels.bench.draw_like_annulus_walk(rng, work, False)

@@ -1,0 +1,1 @@
+"""Reading results: Monte Carlo against continuum, and the figures of a result file."""

@@ -1,0 +1,238 @@
+"""What every geometry provides, and what several share.
+
+A geometry is a class registered by ``@registry.register``; ``mcspot.geometries.make_geometry``
+builds it from a ``Config`` (``from_config``). Beside ``kind`` it declares its settings:
+
+- ``SETTINGS``: section → key → ``config.Setting`` (default, type, allowed, rule) of the
+  sections and keys it adds to ``config.COMMON``; ``DEFAULTS``: section → key → value of the
+  common defaults it changes; ``check(cfg)``: consistency checks across keys
+  (``ConfigError``); ``SMOKE``: the settings of a few-second run (tests, ``--quick``);
+
+and offers, as an instance:
+
+- ``FIELDS``: field name → (units, description) of what it estimates;
+- ``describe()``: one line for the run banner; ``warnings()``: lines printed before a run;
+- ``grid``: the bins (``mcspot.physics.grid.Grid``);
+- ``walk(rng, n_spots)``: one realization's kernel sums, with ``occupancy`` (credits per bin)
+  and ``counters()``: whole-number tallies (``spot_steps`` among them), summed over
+  realizations;
+- ``realization_scalars(sums)``: numbers kept per realization (name → float, e.g. b_p);
+- ``fields(sums)``: that realization's estimate of each of ``FIELDS``;
+- ``continuum(refine)``: (continuum fields on ``grid``, refinement used);
+- ``NUISANCE`` and ``nuisance_response(refine)``: the name of the one constant the continuum
+  limit leaves open (docs/physics.md §5) and field → ∂field/∂(that constant);
+- ``comparison_mask(compare, field)``: bins that ``compare`` uses for ``field`` ("": any),
+  given the [compare] settings, and ``comparison_region(compare)``: those bins in words;
+- ``analysis(fields, continuum)``: geometry-specific numbers for ``compare`` and ``info``
+  (e.g. the Couette decay length), a JSON-ready dict, also stored as ``/analysis``, and
+  ``analysis_lines(analysis)``: what ``compare`` prints of them;
+- ``tracer_summary(run, b_p_values)``: what the result file keeps of the tracers;
+- ``figure(result, path)``: draw the figures of a result, return the paths written;
+  optionally ``sweep_figure(results, path)`` for a sweep folder of this kind;
+- ``bench_walks()``: the walks ``mcspot bench`` measures, each with its plain-NumPy
+  reference and its RNG-only loop (``BenchWalk``); ``bench_tracers()``: its tracer bench
+  (``BenchTracers``), if any.
+
+docs/adding-a-geometry.md walks through a new one.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..config import ConfigError, Setting, fmt, non_negative, one_of, positive
+from ..physics.tracers import GRAIN_AREA, GRAIN_VOLUME, tracer_number
+
+MAX_TRAJECTORY_BYTES = 2 ** 31   # trajectory samples kept in memory, per realization
+
+
+class Geometry:
+    """Defaults of the optional parts of the geometry protocol (see the module notes)."""
+    SETTINGS: dict[str, dict[str, Setting]] = {}
+    DEFAULTS: dict[str, dict] = {}
+    SMOKE: dict[str, dict] = {}
+
+    @classmethod
+    def check(cls, cfg) -> None:
+        """Consistency of the settings across keys; raise ``ConfigError``."""
+
+    def warnings(self) -> list[str]:
+        return []
+
+    def realization_scalars(self, sums) -> dict[str, float]:
+        return {}
+
+    def analysis(self, fields: dict, continuum: dict) -> dict:
+        return {}
+
+    @staticmethod
+    def analysis_lines(analysis: dict) -> list[str]:
+        return []
+
+    def bench_walks(self) -> list["BenchWalk"]:
+        return []
+
+    def bench_tracers(self) -> "BenchTracers | None":
+        return None
+
+    sweep_figure = None
+
+
+@dataclass(frozen=True)
+class BenchWalk:
+    """One walk that ``mcspot bench`` times: the settings that make it (over the kind's
+    defaults), spots as a fraction of the bench's spot count (so that walks take similar
+    times), the plain-NumPy reference ``(geometry, rng, spots) -> work units`` (steps, or
+    parts where steps are taken in parts; None: none), and the loop that draws the same
+    random numbers ``(rng, spots, work units) -> None``."""
+    rule: str
+    settings: tuple[str, ...]
+    share: float
+    reference: Callable | None
+    rng_bound: Callable
+
+
+@dataclass(frozen=True)
+class BenchTracers:
+    """The tracer bench of a geometry: the settings of a cell full of tracers, and the
+    plain-NumPy walk with tracers ``(geometry, rng, spots) -> tracer updates``."""
+    settings: tuple[str, ...]
+    reference: Callable
+
+
+# --- settings several geometries share ------------------------------------------------------
+
+FRICTION_ANGLE = {"friction_angle": Setting(30.0, float, "an angle in (0, 90) degrees",
+                                            lambda v: 0 < v < 90)}
+_start_rule, _ = one_of("stationary", "uniform")
+# the closed cells: how spots start and how long they walk
+CLOSED_CELL = {
+    "start": Setting("stationary", str, "'stationary' (from the continuum density) or "
+                     "'uniform'", _start_rule),
+    "burn_in": Setting(50, int, "an integer >= 0 (spot steps before recording)", non_negative),
+    "steps": Setting(200, int, "an integer >= 1 (recorded spot steps per spot)", positive),
+}
+EXCLUDE_WALLS = {"exclude_walls": Setting(1.0, float, "a distance >= 0 (in units of L)",
+                                          non_negative)}
+_influence_rule, _influence_text = one_of("uniform", "gaussian")
+_start_tracer_rule, _start_tracer_text = one_of("lattice", "random")
+# the cells with grain tracers: the spot's influence ([spot]) and the tracers ([tracers])
+TRACER_SETTINGS = {
+    "spot": {
+        "radius": Setting(2.5, float, "a spot radius R_s >= 0.5 (grain diameters; a spot is "
+                          "at least a grain)", lambda v: v >= 0.5),
+        "free_volume": Setting(0.15, float, f"a free area V_s in (0, {GRAIN_AREA:.4f}] d^2 "
+                               f"(at most one grain, pi d^2/4)",
+                               lambda v: 0 < v <= GRAIN_AREA),
+        "influence": Setting("uniform", str, _influence_text, _influence_rule),
+        "packing_fraction": Setting(0.8, float, "a packing fraction phi_p in (0, 1)",
+                                    lambda v: 0 < v < 1),
+    },
+    "tracers": {
+        "count": Setting(0, int, "an integer >= 0 (0: none, or set by packing_fraction)",
+                         non_negative),
+        "packing_fraction": Setting(0.0, float, "an area fraction in [0, 1) covered by "
+                                    "tracer grains (0: use count)", lambda v: 0 <= v < 1),
+        "initial": Setting("lattice", str, _start_tracer_text, _start_tracer_rule),
+        "sample_interval": Setting(100, int, "an integer >= 1 (spots injected or walked "
+                                   "between trajectory samples)", positive),
+    },
+}
+# the 3D cells: V_s is a volume (d^3), and grains pack less densely
+TRACER_SETTINGS_3D = {
+    "spot": {**TRACER_SETTINGS["spot"],
+             "free_volume": Setting(0.1, float, f"a free volume V_s in (0, {GRAIN_VOLUME:.4f}] "
+                                    f"d^3 (at most one grain, pi d^3/6)",
+                                    lambda v: 0 < v <= GRAIN_VOLUME),
+             "packing_fraction": TRACER_SETTINGS["spot"]["packing_fraction"]._replace(
+                 default=0.6)},
+    "tracers": {**TRACER_SETTINGS["tracers"],
+                "packing_fraction": TRACER_SETTINGS["tracers"]["packing_fraction"]._replace(
+                    allowed="a volume fraction in [0, 1) filled by tracer grains (0: use "
+                    "count)")},
+}
+
+
+# --- checks several geometries share --------------------------------------------------------
+
+def check_box(c) -> None:
+    """A box cell (silo, linear split-bottom): a step and a bin fit inside it."""
+    g, L = c.geometry, c.spot.step
+    if L >= min(g.width, g.height) / 2:
+        raise ConfigError(f"[spot] step = {fmt(L)}: must be below half the smaller of "
+                          f"width and height ({min(g.width, g.height) / 2:g}), or spots "
+                          f"cross the cell in one step")
+    for name, extent in (("width", g.width), ("height", g.height)):
+        if c.grid.spacing > extent:
+            raise ConfigError(f"[grid] spacing = {fmt(c.grid.spacing)}: must not exceed "
+                              f"[geometry] {name} = {fmt(extent)}")
+
+
+def check_backward_fraction(c) -> None:
+    if c.walk.backward_fraction and c.walk.rule != "slipline":
+        raise ConfigError(f"[walk] backward_fraction = {fmt(c.walk.backward_fraction)}: "
+                          f"applies to the slip-line rule only; with rule 'seed' it must be 0")
+
+
+def check_seed_rule_only(c, why: str) -> None:
+    if c.walk.rule != "seed":
+        raise ConfigError(f"[walk] rule = {fmt(c.walk.rule)}: {why}; allowed for kind "
+                          f"{c.kind!r}: 'seed'")
+
+
+def check_tracers(c, area: float, cell: str, limit_words: str, limit: float,
+                  grain: float = GRAIN_AREA, components: int = 2) -> None:
+    """[tracers] and the spot's influence in a cell of ``area`` (``cell`` in words; a
+    volume with ``grain`` = ``GRAIN_VOLUME``): the tracers fit at the packing fraction,
+    R_s < ``limit``, the samples (``components`` per tracer) fit in memory."""
+    t, s = c.tracers, c.spot
+    if t.count and t.packing_fraction:
+        raise ConfigError(f"[tracers] count = {t.count}, packing_fraction = "
+                          f"{fmt(t.packing_fraction)}: give one of them, the other 0")
+    n = tracer_number(t, area, grain)
+    fit = int(s.packing_fraction * area / grain)
+    if n > fit:
+        key = "packing_fraction" if t.packing_fraction else "count"
+        raise ConfigError(f"[tracers] {key} = {fmt(getattr(t, key))}: {n} tracer grains do "
+                          f"not fit; at most {fit} fit in the {cell} at [spot] "
+                          f"packing_fraction = {fmt(s.packing_fraction)}")
+    if s.radius >= limit:
+        raise ConfigError(f"[spot] radius = {fmt(s.radius)}: must be below {limit_words} "
+                          f"({limit:g})")
+    samples = c.run.spots // t.sample_interval + 2
+    size = 8 * components * n * samples
+    if n and size > MAX_TRAJECTORY_BYTES:
+        raise ConfigError(f"[tracers] sample_interval = {t.sample_interval}: {samples} samples "
+                          f"of {n} tracers take {size / 2**30:.1f} GiB, more than "
+                          f"{MAX_TRAJECTORY_BYTES / 2**30:g} GiB; sample less often")
+
+
+# --- what the closed cells (Couette, linear split-bottom) share --------------------------------
+
+@dataclass(frozen=True)
+class ClosedCellSums:
+    """One realization's kernel sums in a closed cell, where spots start inside and walk a
+    fixed number of spot steps, each in ``substeps`` parts: occupancy per bin and the
+    credited displacement per bin and component (last axis), over ``steps`` recorded spot
+    steps of ``spots`` spots."""
+    occupancy: np.ndarray
+    flux: np.ndarray
+    spots: int
+    steps: int
+    substeps: int
+    tracers: object = None      # a physics.tracers.TracerRun, where there are tracers
+
+    @classmethod
+    def from_kernel(cls, sums: np.ndarray, spots: int, steps: int, substeps: int,
+                    tracers=None):
+        """From the kernels' (..., 1 + components) array: occupancy first."""
+        return cls(sums[..., 0], sums[..., 1:], spots, steps, substeps, tracers)
+
+    def counters(self) -> dict[str, int]:
+        out = {"spots": self.spots, "spot_steps": self.steps,
+               "walk_parts": self.steps * self.substeps}
+        if self.tracers is not None:
+            out.update(tracers=len(self.tracers.exit_step), tracer_updates=self.tracers.updates)
+        return out
