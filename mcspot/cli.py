@@ -104,9 +104,47 @@ class _Progress:
             self.bar.set_postfix_str(f"{rate / 1e6:.1f}M spot-steps/s", refresh=False)
             self.bar.update(1)
 
+    def write(self, text: str) -> None:
+        """A line on stderr that does not break the progress bar."""
+        if self.bar is not None:
+            self.bar.write(text, file=sys.stderr)
+        else:
+            print(text, file=sys.stderr, flush=True)
+
     def close(self):
         if self.bar is not None:
             self.bar.close()
+
+
+class _CompileNotice:
+    """Says once, when numba compiles a kernel (a cache miss: the first run after install
+    or after a kernel changed), that the wait is compilation, not the run."""
+    TEXT = "mcspot: compiling kernels (first run after install only; about half a minute)"
+
+    def __init__(self, progress: "_Progress"):
+        self.progress, self.said = progress, False
+
+    def __enter__(self):
+        from numba.core import event
+
+        notice = self
+
+        class Listener(event.Listener):
+            def on_start(self, ev):
+                if not notice.said:
+                    notice.said = True
+                    notice.progress.write(notice.TEXT)
+
+            def on_end(self, ev):
+                pass
+
+        self._listener = Listener()
+        event.register("numba:compile", self._listener)
+        return self
+
+    def __exit__(self, *exc):
+        from numba.core import event
+        event.unregister("numba:compile", self._listener)
 
 
 def _sigterm_as_interrupt(signum, frame):
@@ -247,7 +285,9 @@ def _run_one(args, cfg, out, resume=False, executor=None) -> int:
         progress = _Progress(cfg.run.realizations, args.quiet, done)
         previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
         try:
-            result = run(cfg, out, executor, progress, resume=resume, overwrite=args.overwrite)
+            with _CompileNotice(progress):
+                result = run(cfg, out, executor, progress, resume=resume,
+                             overwrite=args.overwrite)
         except RunInterrupted as stop:
             progress.close()
             done = stop.result.realizations

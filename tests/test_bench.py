@@ -20,7 +20,8 @@ def test_bench_json_is_complete_and_consistent(run_cli):
         assert all(math.isfinite(v) and v > 0 for v in rates.values())
         assert math.isclose(walk["numba_over_numpy"], rates["numba"] / rates["numpy"])
         assert math.isclose(walk["rng_bound_over_numba"], rates["rng_bound"] / rates["numba"])
-    t = r["tracers"]
+    assert [t["geometry"] for t in r["tracers"]] == ["silo"]
+    t = r["tracers"][0]
     assert t["tracers"] > 5000 and all(t["updates_per_second"][k] > 0 for k in ("numba", "numpy"))
     assert math.isclose(t["numba_over_numpy"],
                         t["updates_per_second"]["numba"] / t["updates_per_second"]["numpy"])

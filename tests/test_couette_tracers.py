@@ -7,7 +7,7 @@ import pytest
 
 from mcspot import config, kernels
 from mcspot.analysis.compare import compare
-from mcspot.engine.ensemble import realization_seed, run_realization
+from mcspot.engine.realization import realization_seed, run_realization
 from mcspot.geometries import make_geometry
 from mcspot.io.results import read_result
 from helpers import pooled_run

@@ -10,7 +10,7 @@ import pytest
 from scipy.integrate import quad
 
 from mcspot import config, kernels
-from mcspot.engine.ensemble import realization_seed, run_realization
+from mcspot.engine.realization import realization_seed, run_realization
 from mcspot.geometries import make_geometry
 from mcspot.io.results import read_result
 from helpers import pooled_run

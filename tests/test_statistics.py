@@ -9,7 +9,8 @@ from helpers import pooled_ensemble
 
 from mcspot import config
 from mcspot.analysis.compare import compare
-from mcspot.engine.ensemble import run_ensemble, run_realization
+from mcspot.engine.ensemble import run_ensemble
+from mcspot.engine.realization import run_realization
 from mcspot.io.results import read_result
 from helpers import pooled_run
 from mcspot.physics.stats import RunningStats

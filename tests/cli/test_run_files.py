@@ -1,4 +1,5 @@
-"""Every run file, at its smoke settings: the run succeeds, and its datasets are pinned.
+"""Every run file, at its smoke settings (``mcspot run --quick``): the run succeeds, every
+figure it says it wrote exists and shows something, and its datasets are pinned.
 
 The checksums were taken before the package was reorganised into layers (issue "One
 geometry, one place"): the same settings and seed must give the same result file, every
@@ -7,24 +8,16 @@ that alters results on purpose re-takes them and says why in its commit.
 """
 from __future__ import annotations
 
+import glob
 import hashlib
+import os
+import re
 
 import h5py
 import numpy as np
 import pytest
+from matplotlib import image
 
-SMOKE = {
-    "silo.toml": ["run.realizations=3", "run.spots=20000"],
-    "silo_tracers.toml": ["run.realizations=2", "run.spots=1000"],
-    "silo_tracers_scale.toml": ["run.realizations=2", "run.spots=2000", "tracers.count=5000"],
-    "couette.toml": ["run.realizations=2", "run.spots=200", "couette.steps=50"],
-    "couette_slipline.toml": ["run.realizations=2", "run.spots=50", "couette.steps=20"],
-    "couette_tracers.toml": ["run.realizations=2", "run.spots=100", "couette.steps=50"],
-    "linear_split_bottom.toml": ["run.realizations=2", "run.spots=200", "linear.steps=50"],
-    "linear_tracers.toml": ["run.realizations=2", "run.spots=100", "linear.steps=50"],
-    "split_bottom.toml": ["run.realizations=2", "run.spots=200"],
-    "split_bottom_slipline.toml": ["run.realizations=2", "run.spots=100"],
-}
 PINNED = {
     "silo.toml": "e46ee30673ccf99fbb4e47926e479c03dbde197d74f9af7feb8c7af0fa414276",
     "silo_tracers.toml": "d9f819b4a9fe8485e4ddba17d6f09f637ec232536719b1d5bc8cd1833f269720",
@@ -64,13 +57,55 @@ def result_digest(path) -> str:
     return h.hexdigest()
 
 
+RUN_FILES = sorted(os.path.basename(p) for p in glob.glob(os.path.join(
+    os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "runs",
+    "*.toml")))
+
+
+def test_every_run_file_has_smoke_settings_and_a_pin():
+    assert RUN_FILES and set(RUN_FILES) == set(PINNED)
+    for name in RUN_FILES:
+        text = open(os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
+            os.path.abspath(__file__)))), "runs", name)).read()
+        assert "[smoke." in text, name
+
+
+@pytest.fixture(scope="module")
+def quick_runs(run_cli, repo, tmp_path_factory):
+    """Each run file run once with --quick, figures on: name -> (process, output file)."""
+    out = {}
+    folder = tmp_path_factory.mktemp("quick")
+    for name in RUN_FILES:
+        path = folder / name.replace(".toml", ".h5")
+        out[name] = (run_cli("run", f"{repo}/runs/{name}", "--quick", "-o", str(path), "-q",
+                             "--workers", "1"), path)
+    return out
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(SMOKE))
-def test_run_file_datasets_are_pinned(name, run_cli, repo, tmp_path):
-    out = tmp_path / "out.h5"
-    args = ["run", f"{repo}/runs/{name}", "-o", str(out), "--no-figure", "-q", "--workers", "1"]
-    for setting in SMOKE[name]:
-        args += ["--set", setting]
-    p = run_cli(*args)
+@pytest.mark.parametrize("name", RUN_FILES)
+def test_run_file_datasets_are_pinned(name, quick_runs):
+    p, out = quick_runs[name]
     assert p.returncode == 0, p.stderr
     assert result_digest(out) == PINNED[name]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", RUN_FILES)
+def test_every_figure_a_run_says_it_wrote_exists_and_shows_something(name, quick_runs):
+    p, out = quick_runs[name]
+    assert p.returncode == 0, p.stderr
+    written = re.findall(r"^wrote (.+)$", p.stdout, flags=re.M)
+    figures = [w for w in written if w.endswith(".png")]
+    assert str(out) in written and figures, p.stdout
+    if "tracers" in name and name.startswith("silo"):
+        assert len(figures) == 3, figures          # velocity, layers, trajectories
+    for path in figures:
+        pixels = image.imread(path)
+        height, width = pixels.shape[:2]
+        assert width >= 600 and height >= 300, (path, pixels.shape)
+        flat = pixels.reshape(-1, pixels.shape[-1])
+        colours, counts = np.unique(flat, axis=0, return_counts=True)
+        assert len(colours) > 1, path
+        # more than the axes' frame: at least 2 % of the pixels differ from the background
+        assert 1 - counts.max() / counts.sum() > 0.02, path
