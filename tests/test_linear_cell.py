@@ -110,7 +110,8 @@ def test_compare_reports_an_unfitted_slope(run_cli, tmp_path):
     for a in BASE[:-3] + ["spot.step=3", "geometry.height=24", "run.spots=3",
                           "run.realizations=2", "linear.steps=5"]:
         args += ["--set", a]
-    assert run_cli(*args).returncode in (0, 1)
+    run = run_cli(*args)
+    assert run.returncode == 0, run.stderr
     proc = run_cli("compare", str(out))
     assert proc.returncode in (0, 1) and "Traceback" not in proc.stderr, proc.stderr
     assert "not fitted" in proc.stdout, proc.stdout

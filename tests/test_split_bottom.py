@@ -162,7 +162,7 @@ def test_tight_step_budget_warns_with_the_numbers(run_cli, tmp_path):
                       "walk.substeps=4"]:
         args += ["--set", a]
     out = run_cli(*args)
-    assert out.returncode in (0, 1), out.stderr
+    assert out.returncode == 0, out.stderr
     assert "warning: [walk] max_steps = 40: spots need 27 ± 17 steps" in out.stderr, out.stderr
 
 

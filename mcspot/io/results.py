@@ -45,8 +45,8 @@ from .._version import SCHEMA_VERSION, __version__
 from ..config import Config, ConfigError, defaults_for, from_dict, merge
 from ..physics.grid import Grid
 from ..physics.stats import RunningStats
+from .h5md import PROGRAM, dataset, read_trajectories, write_trajectories
 
-PROGRAM = "mcspot"
 
 
 class ResultFileError(Exception):
@@ -98,10 +98,6 @@ class ResultFile:
         return int(next(iter(self.fields.values())).count.flat[0]) if self.fields else 0
 
 
-def _dataset(group, name, data):
-    return group.create_dataset(name, data=data, fletcher32=True)
-
-
 def _attach(dataset, grid_group):
     for dim, axis in enumerate(grid_group.attrs["axes"]):
         dataset.dims[dim].attach_scale(grid_group[axis])
@@ -137,11 +133,11 @@ def write_result(path, result: ResultFile) -> None:
         first, second = grid.axes
         for axis, centres, edges in ((first, grid.x, grid.x_edges),
                                      (second, grid.z, grid.z_edges)):
-            d = _dataset(g, axis, centres)
+            d = dataset(g, axis, centres)
             d.make_scale(axis)
             d.attrs["units"] = "rad" if axis == "theta" else "d"
             d.attrs["description"] = f"bin centres along {axis}"
-            e = _dataset(g, f"{axis}_edges", edges)
+            e = dataset(g, f"{axis}_edges", edges)
             e.attrs["units"] = "d"
         fg = f.create_group("fields")
         for name, s in result.fields.items():
@@ -150,16 +146,16 @@ def write_result(path, result: ResultFile) -> None:
             group.attrs["description"] = s.description
             for key, data in (("mean", s.mean), ("sem", s.sem), ("count", s.count),
                               ("m2", s.m2)):
-                _attach(_dataset(group, key, data), g)
+                _attach(dataset(group, key, data), g)
         c = f.create_group("counts")
-        d = _dataset(c, "visits", result.visits)
+        d = dataset(c, "visits", result.visits)
         d.attrs["description"] = "spot-step midpoints credited to each bin, all realizations"
         _attach(d, g)
         cg = f.create_group("continuum")
         for key, value in result.continuum_attrs.items():
             cg.attrs[key] = value
         for name, data in result.continuum.items():
-            d = _dataset(cg, name, data)
+            d = dataset(cg, name, data)
             if name in result.fields:
                 d.attrs["units"] = result.fields[name].units
             _attach(d, g)
@@ -169,15 +165,15 @@ def write_result(path, result: ResultFile) -> None:
             sg.attrs["description"] = ("change of each continuum field per unit of the "
                                        "nuisance parameter (docs/physics.md §5)")
             for name, data in result.nuisance_response.items():
-                _attach(_dataset(sg, name, data), g)
+                _attach(dataset(sg, name, data), g)
         r = f.create_group("run")
         for key, value in result.run.items():
             if key not in RUN_DATASETS:
                 r.attrs[key] = value
         for key in RUN_DATASETS:
-            _dataset(r, key, np.asarray(result.run[key], dtype=np.int64))
+            dataset(r, key, np.asarray(result.run[key], dtype=np.int64))
         if result.tracers is not None:
-            _write_h5md(f, result.tracers)
+            write_trajectories(f, result.tracers)
         analysis = result.analysis
         if analysis:
             a = f.create_group("analysis")
@@ -185,7 +181,7 @@ def write_result(path, result: ResultFile) -> None:
                                       "(the geometry's analysis(); mcspot info prints them)")
             for key, value in analysis.items():
                 if isinstance(value, (list, tuple, np.ndarray)):
-                    _dataset(a, key, np.asarray(value, dtype=float))
+                    dataset(a, key, np.asarray(value, dtype=float))
                 else:
                     a.attrs[key] = value
     tmp = f"{path}.tmp-{os.getpid()}"
@@ -201,75 +197,6 @@ def write_result(path, result: ResultFile) -> None:
     except BaseException:
         remove_quietly(tmp)
         raise
-
-
-def _write_h5md(f, t: dict) -> None:
-    """Trajectories in H5MD 1.1 layout; ``t`` as a geometry's ``tracer_summary`` makes it."""
-    h = f.create_group("h5md")
-    h.attrs["version"] = np.array([1, 1], dtype=np.int32)
-    h.create_group("author").attrs["name"] = "mcspot"
-    creator = h.create_group("creator")
-    creator.attrs["name"] = PROGRAM
-    creator.attrs["version"] = __version__
-    p = f.create_group("particles/tracers")
-    box = p.create_group("box")
-    dimension = len(t["edges"])
-    box.attrs["dimension"] = np.int32(dimension)
-    box.attrs["boundary"] = np.array([b.encode() for b in t.get("boundary",
-                                                                ["none"] * dimension)])
-    _dataset(box, "edges", np.asarray(t["edges"], dtype=float))
-    _dataset(box, "origin", np.asarray(t["origin"], dtype=float))
-    pos = p.create_group("position")
-    step = _dataset(pos, "step", np.asarray(t["step"], dtype=np.int64))
-    step.attrs["unit"] = t.get("step_unit", "spots injected")
-    time = _dataset(pos, "time", np.asarray(t["time"], dtype=float))
-    time.attrs["unit"] = t.get("time_unit", "spot step")
-    value = _dataset(pos, "value", t["samples"])
-    value.attrs["unit"] = "d"
-    value.attrs["description"] = t.get("value_description",
-                                       "(x, z) per sample and tracer; NaN once discharged")
-    _dataset(p, "id", np.arange(t["samples"].shape[1], dtype=np.int64))
-    d = _dataset(p, "discharge_step", t["exit_step"])
-    d.attrs["description"] = ("global spot step at which each tracer left through the orifice; "
-                              "-1: still inside at the end")
-    if t["dispersion"] is None:
-        return
-    o = f.create_group("observables/tracer_dispersion")
-    for key in ("fall", "value", "sem", "count"):
-        _dataset(o, key, t["dispersion"][key])
-    o.attrs["description"] = ("horizontal dispersion <dx^2> of one tracer against the distance "
-                              "fallen (d), from mirror pairs of tracers (docs/physics.md §7); "
-                              "b_p fitted as <dx^2> = 2 b_p dz over 0 < dz <= fit_fall; "
-                              "b_p, b_p_sem: mean and standard error over the b_p_realizations "
-                              "realizations' fits (one realization: its fit and the fit's "
-                              "optimistic error)")
-    o.attrs["b_p"] = t["b_p"]
-    o.attrs["b_p_sem"] = t["b_p_sem"]
-    o.attrs["b_p_realizations"] = t["b_p_realizations"]
-    o.attrs["b_p_first_realization"] = t["b_p_first_realization"]
-    o.attrs["b_p_first_realization_sem"] = t["b_p_first_realization_sem"]
-    o.attrs["fit_fall"] = t["fit_fall"]
-
-
-def _read_h5md(f) -> dict | None:
-    if "particles/tracers" not in f:
-        return None
-    p = f["particles/tracers"]
-    out = {"samples": p["position/value"][()], "step": p["position/step"][()],
-           "time": p["position/time"][()], "exit_step": p["discharge_step"][()],
-           "edges": p["box/edges"][()], "origin": p["box/origin"][()], "dispersion": None,
-           "b_p": float("nan"), "b_p_sem": float("nan"), "fit_fall": float("nan")}
-    if "observables/tracer_dispersion" in f:
-        o = f["observables/tracer_dispersion"]
-        out.update(dispersion={key: o[key][()] for key in ("fall", "value", "sem", "count")},
-                   b_p=float(o.attrs["b_p"]), b_p_sem=float(o.attrs["b_p_sem"]),
-                   b_p_realizations=int(o.attrs.get("b_p_realizations", 1)),
-                   b_p_first_realization=float(o.attrs.get("b_p_first_realization",
-                                                           o.attrs["b_p"])),
-                   b_p_first_realization_sem=float(o.attrs.get("b_p_first_realization_sem",
-                                                               o.attrs["b_p_sem"])),
-                   fit_fall=float(o.attrs["fit_fall"]))
-    return out
 
 
 def remove_quietly(path):
@@ -330,7 +257,7 @@ def read_result(path) -> ResultFile:
                                    "realization_seeds",
                                    np.full(len(f["run/spawn_keys"]), cfg.run.seed))[()],
                                "steps_per_realization": f["run/steps_per_realization"][()]},
-                              dict(f.attrs), _read_h5md(f), analysis)
+                              dict(f.attrs), read_trajectories(f), analysis)
     except ResultFileError:
         raise
     except (KeyError, OSError, ValueError, TypeError, ConfigError) as exc:
