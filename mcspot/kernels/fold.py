@@ -1,4 +1,4 @@
-"""Reflections and bin lookup shared by the walk and tracer kernels."""
+"""Reflections, bin lookup and nearest-node lookup shared by the walk and tracer kernels."""
 from .jit import kernel
 
 
@@ -19,3 +19,10 @@ def bin_index(y, origin, inverse_spacing, n):
     """Index of the bin holding ``y``; points on or past the end edges go to the end bins."""
     # branch-free clamp; int() truncates toward zero, so (-1, 0) already maps to bin 0
     return min(max(int((y - origin) * inverse_spacing), 0), n - 1)
+
+
+@kernel
+def nearest_node(y, origin, inverse_spacing, n):
+    """Index of the node of a uniform table (n nodes from ``origin``) nearest to ``y``,
+    clamped to the table."""
+    return min(max(int((y - origin) * inverse_spacing + 0.5), 0), n - 1)

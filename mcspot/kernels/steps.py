@@ -6,7 +6,12 @@ One function per piece of physics: the Monte Carlo kernels draw steps with
 """
 import numpy as np
 
-from .jit import kernel
+from .jit import inline_kernel, kernel
+
+# the walk rules of the tabulated walks (``annulus_step_table``): the table rows hold the seed
+# rule's drift (d_1, d_2, 0, 0, 0) or the slip-line rule's (α̂_1, α̂_2, β̂_1, β̂_2, p_α)
+SEED_RULE = 0
+SLIPLINE_RULE = 1
 
 
 @kernel
@@ -56,6 +61,13 @@ def drift_direction(field, x0, z0, hx, hz, x, z):
 def seed_rule_step(dx, dz, step, xi_x, xi_z):
     """Seed rule (seed Eq. 1): ΔR = L (d̂ + ξ) from standard normal deviates ξ."""
     return step * (dx + xi_x), step * (dz + xi_z)
+
+
+@kernel
+def seed_rule_part(dx, dz, inv_root, part, xi_x, xi_z):
+    """One of n parts of a seed-rule step: a seed-rule step of L/√n (``part``) with drift
+    d/√n (``inv_root`` = 1/√n), L (d/n + ξ/√n)."""
+    return seed_rule_step(dx * inv_root, dz * inv_root, part, xi_x, xi_z)
 
 
 @kernel
@@ -188,3 +200,30 @@ def linear_cell_drift(x, alpha, shear_drift, shear_width):
     with d_y = −shear_drift · tanh(x / shear_width): ẑ in the centre plane, spots carried
     against the moving halves of the bottom (grains move with them). See docs/physics.md."""
     return -alpha * x, -shear_drift * np.tanh(x / shear_width), 1.0
+
+
+@inline_kernel
+def rule_part(rng, rule, table, i, sign, inv_root, part, length, back):
+    """One part (of n) of a spot step of ``rule`` from the table row ``table[i]``, its
+    vectors times ``sign`` (±1; the split-bottom cell's point mirror): the seed rule's
+    L (d/n + ξ/√n) (two normals drawn; ``part`` = L/√n, ``inv_root`` = 1/√n), or a slip-line
+    step of ``length`` with backward fraction ``back`` (two uniforms drawn;
+    ``slipline_substep``). Returns the part's two components in the table's frame."""
+    if rule == SEED_RULE:
+        return seed_rule_part(sign * table[i, 0], sign * table[i, 1], inv_root, part,
+                              rng.standard_normal(), rng.standard_normal())
+    return slipline_step_from_choice(sign * table[i, 0], sign * table[i, 1],
+                                     sign * table[i, 2], sign * table[i, 3], table[i, 4],
+                                     length, back, rng.random(), rng.random())
+
+
+@inline_kernel
+def rule_moments(rule, table, i, sign, step, backward, substeps):
+    """Mean and covariance of one spot step (all its ``substeps`` parts) of ``rule`` from
+    the table row ``table[i]``, its vectors times ``sign``: (m_1, m_2, C_11, C_12, C_22) in
+    the table's frame (the sign flips the mean and keeps the covariance)."""
+    if rule == SEED_RULE:
+        return seed_rule_moments(sign * table[i, 0], sign * table[i, 1], step)
+    return slipline_moments_from_choice(sign * table[i, 0], sign * table[i, 1],
+                                        sign * table[i, 2], sign * table[i, 3], table[i, 4],
+                                        step, backward, substeps)

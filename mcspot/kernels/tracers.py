@@ -45,6 +45,21 @@ SortedCells = namedtuple("SortedCells", ["order", "sx", "sz", "bx", "bz", "start
                                          "hx", "hz", "ncx", "ncz", "reach", "loose",
                                          "loose_box", "hits"])
 
+# the arguments of the tracer kernels, by name (plain tuples in the same order work too: the
+# kernels unpack them by position)
+SiloBox = namedtuple("SiloBox", ["x_left", "x_right", "z_bottom", "z_top", "exit_lo",
+                                 "exit_hi"])
+BoxBins = namedtuple("BoxBins", ["x0", "z0", "inv_hx", "inv_hz"])
+AnnulusWalls = namedtuple("AnnulusWalls", ["r_in", "r_out"])
+PolarBins = namedtuple("PolarBins", ["r0", "inv_hr", "htheta"])
+Influence = namedtuple("Influence", ["kind", "radius", "w0", "inv_two_sigma2"])
+Tracers = namedtuple("Tracers", ["x", "z", "exit_step", "anchor"])
+# what a walk with tracers carries for them: the credit buffer (``credit_buffer``), the
+# arguments of its ``move`` kernel (``bounds``, ``bins``: e.g. a SiloBox and BoxBins) and
+# the samples (``flush_tracers``)
+TracerWalk = namedtuple("TracerWalk", ["credits", "credit_ids", "influence", "tracers",
+                                       "cells", "bounds", "tsums", "bins", "samples"])
+
 
 @inline_kernel
 def influence(kind, r2, radius2, w0, inv_two_sigma2):
@@ -285,31 +300,20 @@ def buffer_credit(credits, credit_ids, n, values, step_index, spot):
     return n + 1
 
 
-@kernel
-def move_tracers(credits, credit_ids, n_credits, influence_params, tracers, cells, box, tsums,
-                 bins):
-    """Move the tracers by −w ΔR for each of the buffered steps credits[:n_credits], in
-    order: step k is ΔR = (credits[k, 2], credits[k, 3]) credited at (credits[k, 0],
-    credits[k, 1]), the walk's global step credit_ids[k, 0], of spot credit_ids[k, 1].
-    ``influence_params`` = (kind, R, w0, 1/2σ²), ``tracers`` = (tx, tz, exit_step,
-    anchor), ``box`` = (x_left, x_right, z_bottom, z_top, exit_lo, exit_hi), ``bins`` =
-    (x0, z0, 1/hx, 1/hz) of ``tsums``.
-
-    Tracers stay between the walls and above the bottom (mirror reflection); one that
-    crosses the bottom within [exit_lo, exit_hi] is discharged: its ``exit_step`` becomes
-    the step's index, its exit position goes to ``tx``, ``tz``, and it leaves its slot.
-    One pushed above ``z_top`` is reflected back. ``tsums[ix, iz]`` accumulates the
-    displacements, in the bin of the tracer's anchor: its position before the step's spot
-    first moved it (docs/physics.md §7). The anchor only picks that bin, so ``anchor[i]``
-    keeps (the spot that set it, ix, iz). Returns the number of tracer updates.
-    """
+@inline_kernel
+def move_for_credits(tracer_step, credits, credit_ids, n_credits, influence_params, tracers,
+                     cells, bounds, tsums, bins):
+    """The loop of ``move_tracers`` and ``move_tracers_annulus``: for each buffered credit in
+    order, the loose tracers within R, then the gathered slots, each moved by
+    ``tracer_step(i, x, z, w, dx, dz, spot, anchor, bounds, tsums, bins)`` -> (x, z,
+    discharged) (``silo_tracer_step``, ``annulus_tracer_step``; inlined). A discharged
+    tracer gets the credit's step index as its ``exit_step`` and leaves its slot; one moved
+    further than the skin from where it was sorted goes loose (``leave_slot``). Returns the
+    number of tracer updates."""
     kind, radius, w0, inv_two_sigma2 = influence_params
     tx, tz, exit_step, anchor = tracers
-    x_left, x_right, z_bottom, z_top, exit_lo, exit_hi = box
-    bins_x0, bins_z0, inv_hx, inv_hz = bins
     order, sx, sz, bx, bz, loose, hits = (cells.order, cells.sx, cells.sz, cells.bx, cells.bz,
                                           cells.loose, cells.hits)
-    nbx, nbz = tsums.shape[0], tsums.shape[1]
     skin2 = (cells.reach - radius) ** 2
     radius2 = radius * radius
     updates = 0
@@ -327,13 +331,8 @@ def move_tracers(credits, credit_ids, n_credits, influence_params, tracers, cell
                 continue
             updates += 1
             w = influence(kind, r2, radius2, w0, inv_two_sigma2)
-            if anchor[i, 0] != spot:
-                anchor[i, 0] = spot
-                anchor[i, 1] = bin_index(tx[i], bins_x0, inv_hx, nbx)
-                anchor[i, 2] = bin_index(tz[i], bins_z0, inv_hz, nbz)
-            tx[i], tz[i], gone = box_tracer_move(tx[i], tz[i], anchor[i, 1], anchor[i, 2], w,
-                                                 dx, dz, x_left, x_right, z_bottom, z_top,
-                                                 exit_lo, exit_hi, tsums)
+            tx[i], tz[i], gone = tracer_step(i, tx[i], tz[i], w, dx, dz, spot, anchor, bounds,
+                                             tsums, bins)
             if gone:
                 exit_step[i] = credit_ids[k, 0]
             grow_loose_box(tx[i], tz[i], cells)
@@ -347,12 +346,7 @@ def move_tracers(credits, credit_ids, n_credits, influence_params, tracers, cell
             rz = z - mz
             w = influence_inside(kind, rx * rx + rz * rz, w0, inv_two_sigma2)
             i = order[j]
-            if anchor[i, 0] != spot:
-                anchor[i, 0] = spot
-                anchor[i, 1] = bin_index(x, bins_x0, inv_hx, nbx)
-                anchor[i, 2] = bin_index(z, bins_z0, inv_hz, nbz)
-            x, z, gone = box_tracer_move(x, z, anchor[i, 1], anchor[i, 2], w, dx, dz, x_left,
-                                         x_right, z_bottom, z_top, exit_lo, exit_hi, tsums)
+            x, z, gone = tracer_step(i, x, z, w, dx, dz, spot, anchor, bounds, tsums, bins)
             if gone:
                 tx[i] = x
                 tz[i] = z
@@ -373,15 +367,54 @@ def move_tracers(credits, credit_ids, n_credits, influence_params, tracers, cell
 
 
 @inline_kernel
+def silo_tracer_step(i, x, z, w, dx, dz, spot, anchor, box, tsums, bins):
+    """Tracer i at (x, z) moved by −w ΔR in the silo (``box_tracer_move``), its
+    displacement into the bin of its anchor: ``anchor[i]`` = (the spot that set it, ix,
+    iz), set now from (x, z) if spot ``spot`` first moves it. Returns (x, z, discharged)."""
+    x_left, x_right, z_bottom, z_top, exit_lo, exit_hi = box
+    bins_x0, bins_z0, inv_hx, inv_hz = bins
+    if anchor[i, 0] != spot:
+        anchor[i, 0] = spot
+        anchor[i, 1] = bin_index(x, bins_x0, inv_hx, tsums.shape[0])
+        anchor[i, 2] = bin_index(z, bins_z0, inv_hz, tsums.shape[1])
+    return box_tracer_move(x, z, anchor[i, 1], anchor[i, 2], w, dx, dz, x_left, x_right,
+                           z_bottom, z_top, exit_lo, exit_hi, tsums)
+
+
+@kernel
+def move_tracers(credits, credit_ids, n_credits, influence_params, tracers, cells, box, tsums,
+                 bins):
+    """Move the tracers by −w ΔR for each of the buffered steps credits[:n_credits], in
+    order: step k is ΔR = (credits[k, 2], credits[k, 3]) credited at (credits[k, 0],
+    credits[k, 1]), the walk's global step credit_ids[k, 0], of spot credit_ids[k, 1].
+    ``influence_params`` = (kind, R, w0, 1/2σ²), ``tracers`` = (tx, tz, exit_step,
+    anchor), ``box`` = (x_left, x_right, z_bottom, z_top, exit_lo, exit_hi) (a ``SiloBox``
+    or a plain tuple), ``bins`` = (x0, z0, 1/hx, 1/hz) of ``tsums`` (a ``BoxBins`` or a
+    plain tuple).
+
+    Tracers stay between the walls and above the bottom (mirror reflection); one that
+    crosses the bottom within [exit_lo, exit_hi] is discharged: its ``exit_step`` becomes
+    the step's index, its exit position goes to ``tx``, ``tz``, and it leaves its slot.
+    One pushed above ``z_top`` is reflected back. ``tsums[ix, iz]`` accumulates the
+    displacements, in the bin of the tracer's anchor: its position before the step's spot
+    first moved it (docs/physics.md §7). The anchor only picks that bin, so ``anchor[i]``
+    keeps (the spot that set it, ix, iz). Returns the number of tracer updates.
+    """
+    return move_for_credits(silo_tracer_step, credits, credit_ids, n_credits,
+                            influence_params, tracers, cells, box, tsums, bins)
+
+
+@inline_kernel
 def polar_bin(x, y, r, bins_r0, inv_hr, nr, htheta, nt):
     """(radial, azimuthal) bin of the point (x, y) at radius r: radial bins from
     ``bins_r0`` of width 1/inv_hr, ``nt`` azimuthal bins of ``htheta`` from θ = 0."""
-    ir = min(max(int((r - bins_r0) * inv_hr), 0), nr - 1)
+    ir = bin_index(r, bins_r0, inv_hr, nr)
     it = 0
     if nt > 1:
         theta = np.arctan2(y, x)
         if theta < 0.0:
             theta += 2.0 * np.pi
+        # θ / hθ, not θ · (1/hθ) as ``bin_index`` would: the results are pinned bit for bit
         it = min(int(theta / htheta), nt - 1)
     return ir, it
 
@@ -410,62 +443,32 @@ def annulus_tracer_move(x, y, cx, cy, w, dx, dy, r_in, r_out, tsums, bins_r0, in
     return x, y
 
 
+@inline_kernel
+def annulus_tracer_step(i, x, y, w, dx, dy, spot, anchor, walls, tsums, bins):
+    """Tracer i at (x, y) moved by −w ΔR in the annulus (``annulus_tracer_move``), its
+    displacement in the bin and frame of its anchor (``anchor_at``). Returns (x, y, False):
+    no tracer leaves the annulus."""
+    r_in, r_out = walls
+    bins_r0, inv_hr, htheta = bins
+    cx, cy = anchor_at(i, x, y, spot, anchor)
+    x, y = annulus_tracer_move(x, y, cx, cy, w, dx, dy, r_in, r_out, tsums, bins_r0, inv_hr,
+                               htheta)
+    return x, y, False
+
+
 @kernel
 def move_tracers_annulus(credits, credit_ids, n_credits, influence_params, tracers, cells,
                          walls, tsums, bins):
     """Move the tracers by −w ΔR for each of the buffered steps credits[:n_credits], in order
     (as ``move_tracers``; ΔR and the credit point Cartesian, credit_ids[k, 1] the spot,
     credit_ids[k, 0] unused: no tracer leaves the annulus),
-    inside the annulus ``walls`` = (r_in, r_out) (radial reflection, r → 2R − r).
-    ``tsums[ir, itheta]`` accumulates the displacements' (r̂, θ̂) components, in the bin and
-    frame of the tracer's anchor (``anchor_at``); ``bins`` = (r0, 1/hr, hθ). Returns the
-    number of tracer updates."""
-    kind, radius, w0, inv_two_sigma2 = influence_params
-    tx, ty, exit_step, anchor = tracers
-    r_in, r_out = walls
-    bins_r0, inv_hr, htheta = bins
-    order, sx, sy, bx, by, loose, hits = (cells.order, cells.sx, cells.sz, cells.bx, cells.bz,
-                                          cells.loose, cells.hits)
-    skin2 = (cells.reach - radius) ** 2
-    radius2 = radius * radius
-    updates = 0
-    for k in range(n_credits):
-        mx, my, dx, dy = credits[k, 0], credits[k, 1], credits[k, 2], credits[k, 3]
-        spot = credit_ids[k, 1]
-        full = False
-        for q in range(1, loose[0] + 1 if near_loose(mx, my, radius, cells) else 1):
-            i = loose[q]
-            rx = tx[i] - mx
-            ry = ty[i] - my
-            r2 = rx * rx + ry * ry
-            if r2 >= radius2:
-                continue
-            updates += 1
-            w = influence(kind, r2, radius2, w0, inv_two_sigma2)
-            cx, cy = anchor_at(i, tx[i], ty[i], spot, anchor)
-            tx[i], ty[i] = annulus_tracer_move(tx[i], ty[i], cx, cy, w, dx, dy, r_in, r_out,
-                                               tsums, bins_r0, inv_hr, htheta)
-            grow_loose_box(tx[i], ty[i], cells)
-        gathered = gather_slots(mx, my, radius2, cells)
-        updates += gathered
-        for h in range(gathered):
-            j = hits[h]
-            rx = sx[j] - mx
-            ry = sy[j] - my
-            w = influence_inside(kind, rx * rx + ry * ry, w0, inv_two_sigma2)
-            cx, cy = anchor_at(order[j], sx[j], sy[j], spot, anchor)
-            x, y = annulus_tracer_move(sx[j], sy[j], cx, cy, w, dx, dy, r_in, r_out, tsums,
-                                       bins_r0, inv_hr, htheta)
-            ex = x - bx[j]
-            ey = y - by[j]
-            if ex * ex + ey * ey <= skin2:
-                sx[j] = x
-                sy[j] = y
-            elif leave_slot(j, x, y, tx, ty, cells):
-                full = True
-        if full:
-            rebuild_cells(tx, ty, exit_step, cells)
-    return updates
+    inside the annulus ``walls`` = (r_in, r_out) (radial reflection, r → 2R − r; an
+    ``AnnulusWalls`` or a plain tuple). ``tsums[ir, itheta]`` accumulates the displacements'
+    (r̂, θ̂) components, in the bin and frame of the tracer's anchor (``anchor_at``);
+    ``bins`` = (r0, 1/hr, hθ) (a ``PolarBins`` or a plain tuple). Returns the number of
+    tracer updates."""
+    return move_for_credits(annulus_tracer_step, credits, credit_ids, n_credits,
+                            influence_params, tracers, cells, walls, tsums, bins)
 
 
 @kernel
@@ -478,3 +481,49 @@ def record_sample(samples, k, tx, tz, exit_step):
         else:
             samples[k, i, 0] = np.nan
             samples[k, i, 1] = np.nan
+
+
+@kernel
+def sample_positions(samples, row, tracers, cells):
+    """The tracers' positions into ``samples[row]`` (``sync_positions``, then
+    ``record_sample``): the 2D walks' sample."""
+    tx, tz, exit_step, _ = tracers
+    sync_positions(tx, tz, exit_step, cells)
+    record_sample(samples, row, tx, tz, exit_step)
+
+
+@inline_kernel
+def tracer_walk(has_tracers, width, influence_params, tracers, cells, bounds, tsums, bins,
+                samples):
+    """A walk's ``TracerWalk``, with an empty credit buffer of ``width`` columns
+    (``credit_buffer``)."""
+    credits, credit_ids = credit_buffer(has_tracers, width)
+    return TracerWalk(credits, credit_ids, influence_params, tracers, cells, bounds, tsums,
+                      bins, samples)
+
+
+@inline_kernel
+def credit_tracers(move, walk, n_credits, values, step_index, spot):
+    """Buffer one credit (``buffer_credit``) of the walk's ``TracerWalk``; when that fills
+    the buffer, move the tracers for it with ``move`` (``move_tracers``,
+    ``move_tracers_annulus``, ``move_tracers_box3d``). Returns (credits buffered now,
+    tracer updates)."""
+    n_credits = buffer_credit(walk.credits, walk.credit_ids, n_credits, values, step_index,
+                              spot)
+    if n_credits == walk.credits.shape[0]:
+        return 0, move(walk.credits, walk.credit_ids, n_credits, walk.influence, walk.tracers,
+                       walk.cells, walk.bounds, walk.tsums, walk.bins)
+    return n_credits, 0
+
+
+@inline_kernel
+def flush_tracers(move, sample, walk, n_credits, row):
+    """Move the tracers for the walk's ``n_credits`` buffered credits with ``move``, then
+    ``sample(samples, row, tracers, cells)`` (``sample_positions``,
+    ``tracers3d.sample_positions_3d``) their positions into ``samples[row]``; the walks do
+    it before every ``sample_interval``-th spot and after the last. Returns the tracer
+    updates; the buffer is empty after it."""
+    updates = move(walk.credits, walk.credit_ids, n_credits, walk.influence, walk.tracers,
+                   walk.cells, walk.bounds, walk.tsums, walk.bins)
+    sample(walk.samples, row, walk.tracers, walk.cells)
+    return updates

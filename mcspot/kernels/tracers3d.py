@@ -10,20 +10,45 @@ gathers the tracers within R (positions before the part), then moves them and re
 those that changed cell. ``cells`` = (head, nxt, prv, cell_of, hits, hit_w, geo, dims):
 head[c] the first tracer of cell c (−1: empty), nxt/prv the list links, cell_of the cell of
 each tracer, hits/hit_w scratch for the gathered tracers and their w; geo = (x0, z0, hx,
-hy, hz, length), dims = (ncx, ncy, ncz); cell (a, b, c) = (a·ncy + b)·ncz + c.
+hy, hz, length), dims = (ncx, ncy, ncz); cell (a, b, c) = (a·ncy + b)·ncz + c. A plain
+tuple in that order or a ``CellList3D``; the kernels read geo and dims once, into a
+``CellGrid3D`` (``cell_grid``).
 """
+from collections import namedtuple
 
 from .jit import inline_kernel, kernel
 from .fold import bin_index, reflect_into
 from .tracers import anchor_at, influence
 
+CellList3D = namedtuple("CellList3D", ["head", "nxt", "prv", "cell_of", "hits", "hit_w", "geo",
+                                       "dims"])
+CellGrid3D = namedtuple("CellGrid3D", ["x0", "z0", "inv_hx", "inv_hy", "inv_hz", "length",
+                                       "ncx", "ncy", "ncz"])
+# the closed box of ``move_tracers_box3d`` (a plain tuple in this order works too)
+ClosedBox = namedtuple("ClosedBox", ["x_left", "x_right", "z_bottom", "z_top"])
+
 
 @inline_kernel
-def cell_of_point(x, y, z, geo, dims):
-    a = bin_index(x, geo[0], 1.0 / geo[2], dims[0])
-    b = bin_index(y, 0.0, 1.0 / geo[3], dims[1])
-    c = bin_index(z, geo[1], 1.0 / geo[4], dims[2])
-    return (a * dims[1] + b) * dims[2] + c
+def cell_grid(cells):
+    """The cell geometry of a 3D cell list, by name: a ``CellGrid3D``."""
+    _, _, _, _, _, _, geo, dims = cells
+    return CellGrid3D(geo[0], geo[1], 1.0 / geo[2], 1.0 / geo[3], 1.0 / geo[4], geo[5],
+                      dims[0], dims[1], dims[2])
+
+
+@inline_kernel
+def period_of(cells):
+    """The period along y of a 3D cell list (the tracers' and the spots')."""
+    _, _, _, _, _, _, geo, _ = cells
+    return geo[5]
+
+
+@inline_kernel
+def cell_of_point(x, y, z, grid):
+    a = bin_index(x, grid.x0, grid.inv_hx, grid.ncx)
+    b = bin_index(y, 0.0, grid.inv_hy, grid.ncy)
+    c = bin_index(z, grid.z0, grid.inv_hz, grid.ncz)
+    return (a * grid.ncy + b) * grid.ncz + c
 
 
 @inline_kernel
@@ -49,11 +74,11 @@ def unlink(i, head, nxt, prv, cell_of):
 @kernel
 def build_cells_3d(tx, ty, tz, cells):
     """Link every tracer into the cell of its position."""
-    head, nxt, prv, cell_of, geo, dims = (cells[0], cells[1], cells[2], cells[3], cells[6],
-                                          cells[7])
+    head, nxt, prv, cell_of, _, _, _, _ = cells
+    grid = cell_grid(cells)
     head[:] = -1
     for i in range(tx.shape[0] - 1, -1, -1):
-        link(i, cell_of_point(tx[i], ty[i], tz[i], geo, dims), head, nxt, prv, cell_of)
+        link(i, cell_of_point(tx[i], ty[i], tz[i], grid), head, nxt, prv, cell_of)
 
 
 @inline_kernel
@@ -74,7 +99,8 @@ def move_tracers_box3d(parts, part_ids, n_parts, influence_params, tracers, cell
     parts[k, 2]), of spot part_ids[k, 1] (``kernels.tracers.buffer_credit``; the walks
     buffer them: a call per part pays numba's reference counting of its array arguments).
     The tracers within R of the credit point move by −w ΔR: mirrored in the walls, the
-    bottom and the surface of ``box`` = (x_left, x_right, z_bottom, z_top), y taken modulo
+    bottom and the surface of ``box`` = (x_left, x_right, z_bottom, z_top) (a ``ClosedBox``
+    or a plain tuple), y taken modulo
     the period.
     ``influence_params`` = (kind, R, w0, 1/2σ²), ``tracers`` = (tx, ty, tz, anchor).
     ``tsums[ix, iz]`` (``bins`` = (x0, z0, 1/hx, 1/hz)) accumulates the displacements, in
@@ -84,17 +110,18 @@ def move_tracers_box3d(parts, part_ids, n_parts, influence_params, tracers, cell
     tx, ty, tz, anchor = tracers
     x_left, x_right, z_bottom, z_top = box
     bins_x0, bins_z0, inv_hx, inv_hz = bins
-    head, nxt, prv, cell_of, hits, hit_w, geo, dims = cells
-    length = geo[5]
-    ncx, ncy, ncz = dims[0], dims[1], dims[2]
+    head, nxt, prv, cell_of, hits, hit_w, _, _ = cells
+    grid = cell_grid(cells)
+    length = grid.length
+    ncx, ncy, ncz = grid.ncx, grid.ncy, grid.ncz
     radius2 = radius * radius
     updates = 0
     for p in range(n_parts):
         mx, my, mz = parts[p, 0], parts[p, 1], parts[p, 2]
         dx, dy, dz = parts[p, 3], parts[p, 4], parts[p, 5]
-        a = bin_index(mx, geo[0], 1.0 / geo[2], ncx)
-        b = bin_index(my, 0.0, 1.0 / geo[3], ncy)
-        c = bin_index(mz, geo[1], 1.0 / geo[4], ncz)
+        a = bin_index(mx, grid.x0, grid.inv_hx, ncx)
+        b = bin_index(my, 0.0, grid.inv_hy, ncy)
+        c = bin_index(mz, grid.z0, grid.inv_hz, ncz)
         # with fewer than 3 cells along y, b − 1 and b + 1 would be one cell, scanned twice
         b_lo, b_hi = (b - 1, b + 1) if ncy >= 3 else (0, ncy - 1)
         found = 0
@@ -128,7 +155,7 @@ def move_tracers_box3d(parts, part_ids, n_parts, influence_params, tracers, cell
             tx[i] = x
             ty[i] = y
             tz[i] = z
-            cell = cell_of_point(x, y, z, geo, dims)
+            cell = cell_of_point(x, y, z, grid)
             if cell != cell_of[i]:
                 unlink(i, head, nxt, prv, cell_of)
                 link(i, cell, head, nxt, prv, cell_of)
@@ -143,3 +170,11 @@ def record_sample_3d(samples, k, tx, ty, tz):
         samples[k, i, 0] = tx[i]
         samples[k, i, 1] = ty[i]
         samples[k, i, 2] = tz[i]
+
+
+@kernel
+def sample_positions_3d(samples, row, tracers, cells):
+    """The tracers' positions into ``samples[row]`` (``record_sample_3d``; the cell list
+    keeps them in tracer order): the 3D walk's sample."""
+    tx, ty, tz, _ = tracers
+    record_sample_3d(samples, row, tx, ty, tz)

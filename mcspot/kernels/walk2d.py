@@ -15,8 +15,8 @@ import numpy as np
 from .jit import kernel
 from .fold import bin_index, reflect_into
 from .steps import drift_direction, seed_rule_step
-from .tracers import (SortedCells, buffer_credit, credit_buffer, move_tracers, record_sample,
-                      sync_positions)
+from .tracers import (BoxBins, SiloBox, SortedCells, credit_tracers, flush_tracers, move_tracers,
+                      sample_positions, tracer_walk)
 
 
 @kernel
@@ -102,20 +102,17 @@ def walk_box(rng, n_spots, step,
     exited = 0
     stuck = 0
     steps = 0
-    tx, tz, exit_step, _ = tracers
-    has_tracers = tx.shape[0] > 0
+    has_tracers = tracers[0].shape[0] > 0
     updates = 0
-    credits, credit_ids = credit_buffer(has_tracers, 4)
+    walk = tracer_walk(has_tracers, 4, influence, tracers, cells,
+                       SiloBox(x_left, x_right, z_bottom, z_top, inject_lo, inject_hi), tsums,
+                       BoxBins(bins_x0, bins_z0, inv_hx, inv_hz), samples)
     n_credits = 0
-    box = (x_left, x_right, z_bottom, z_top, inject_lo, inject_hi)
-    tbins = (bins_x0, bins_z0, inv_hx, inv_hz)
     for spot in range(n_spots):
         if has_tracers and spot % sample_interval == 0:
-            updates += move_tracers(credits, credit_ids, n_credits, influence, tracers, cells,
-                                    box, tsums, tbins)
+            updates += flush_tracers(move_tracers, sample_positions, walk, n_credits,
+                                     spot // sample_interval)
             n_credits = 0
-            sync_positions(tx, tz, exit_step, cells)
-            record_sample(samples, spot // sample_interval, tx, tz, exit_step)
         x = inject_lo + (inject_hi - inject_lo) * rng.random()
         z = z_bottom
         n = 0
@@ -131,12 +128,9 @@ def walk_box(rng, n_spots, step,
             if mz < z_top:
                 credit_step(sums, mx, mz, px * sx, pz * sz, bins_x0, bins_z0, inv_hx, inv_hz)
                 if has_tracers:
-                    n_credits = buffer_credit(credits, credit_ids, n_credits,
-                                              (mx, mz, px * sx, pz * sz), steps + n, spot)
-                    if n_credits == credits.shape[0]:
-                        updates += move_tracers(credits, credit_ids, n_credits, influence,
-                                                tracers, cells, box, tsums, tbins)
-                        n_credits = 0
+                    n_credits, moved = credit_tracers(move_tracers, walk, n_credits,
+                                                      (mx, mz, px * sx, pz * sz), steps + n, spot)
+                    updates += moved
             x = xe
             z = ze
             if z >= z_top:
@@ -144,9 +138,6 @@ def walk_box(rng, n_spots, step,
                 break
         steps += n
     if has_tracers:
-        updates += move_tracers(credits, credit_ids, n_credits, influence, tracers, cells, box,
-                                tsums, tbins)
-        sync_positions(tx, tz, exit_step, cells)
-        record_sample(samples, (n_spots + sample_interval - 1) // sample_interval, tx, tz,
-                      exit_step)
+        updates += flush_tracers(move_tracers, sample_positions, walk, n_credits,
+                                 (n_spots + sample_interval - 1) // sample_interval)
     return exited, stuck, steps, updates

@@ -13,13 +13,11 @@ same way, with the radial component flipped.
 import numpy as np
 
 from .jit import kernel
-from .tracers import (buffer_credit, credit_buffer, move_tracers_annulus, polar_bin,
-                      record_sample, sync_positions)
-from .steps import (mcp_drift_direction, seed_rule_moments, seed_rule_step, slipline_choice,
-                    slipline_moments_from_choice, slipline_step_from_choice, slipline_substep)
-
-SEED_RULE = 0
-SLIPLINE_RULE = 1
+from .fold import nearest_node
+from .tracers import (AnnulusWalls, PolarBins, credit_tracers, flush_tracers,
+                      move_tracers_annulus, polar_bin, sample_positions, tracer_walk)
+from .steps import (SEED_RULE, SLIPLINE_RULE, mcp_drift_direction, rule_moments,  # noqa: F401
+                    rule_part, slipline_choice, slipline_substep)
 
 
 @kernel
@@ -41,8 +39,8 @@ def annulus_step_table(rule, psi_nodes, bias_nodes, sin_phi, eps):
 
 @kernel
 def table_row(table, origin, inverse_spacing, r):
-    """Index of the table node nearest to r (clamped to the table)."""
-    return min(max(int((r - origin) * inverse_spacing + 0.5), 0), table.shape[0] - 1)
+    """Index of the table node nearest to r (clamped to the table): ``fold.nearest_node``."""
+    return nearest_node(r, origin, inverse_spacing, table.shape[0])
 
 
 @kernel
@@ -72,8 +70,10 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
     Returns (recorded spot steps, tracer updates)."""
     nr = sums.shape[0]
     nt = sums.shape[1]
+    rows = table.shape[0]
     inv_n = 1.0 / substeps
     inv_root = 1.0 / np.sqrt(substeps)
+    part = step * inv_root
     inv_dr = 1.0 / table_dr
     inv_hr = 1.0 / bins_hr
     r_in2 = r_in * r_in
@@ -81,37 +81,25 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
     length, back = slipline_substep(step, backward, substeps)
     start_recording = burn_in * substeps
     total = (burn_in + steps) * substeps
-    tx, ty, exit_step, _ = tracers
-    has_tracers = tx.shape[0] > 0
+    has_tracers = tracers[0].shape[0] > 0
     updates = 0
-    credits, credit_ids = credit_buffer(has_tracers, 4)
+    walk = tracer_walk(has_tracers, 4, influence, tracers, cells, AnnulusWalls(r_in, r_out),
+                       tsums, PolarBins(bins_r0, inv_hr, bins_htheta), samples)
     n_credits = 0
-    walls = (r_in, r_out)
-    tbins = (bins_r0, inv_hr, bins_htheta)
     n_spots = x_start.shape[0]
     for k in range(n_spots):
         if has_tracers and k % sample_interval == 0:
-            updates += move_tracers_annulus(credits, credit_ids, n_credits, influence, tracers,
-                                            cells, walls, tsums, tbins)
+            updates += flush_tracers(move_tracers_annulus, sample_positions, walk, n_credits,
+                                     k // sample_interval)
             n_credits = 0
-            sync_positions(tx, ty, exit_step, cells)
-            record_sample(samples, k // sample_interval, tx, ty, exit_step)
         x = x_start[k]
         y = y_start[k]
         for t in range(total):
             r = np.sqrt(x * x + y * y)
             erx = x / r
             ery = y / r
-            i = table_row(table, table_r0, inv_dr, r)
-            if rule == SEED_RULE:
-                # a part is a seed-rule step of L/√n with drift d̂/√n: L (d̂/n + ξ/√n)
-                s_r, s_t = seed_rule_step(table[i, 0] * inv_root, table[i, 1] * inv_root,
-                                          step * inv_root, rng.standard_normal(),
-                                          rng.standard_normal())
-            else:
-                s_r, s_t = slipline_step_from_choice(table[i, 0], table[i, 1], table[i, 2],
-                                                     table[i, 3], table[i, 4], length, back,
-                                                     rng.random(), rng.random())
+            s_r, s_t = rule_part(rng, rule, table, nearest_node(r, table_r0, inv_dr, rows), 1.0,
+                                 inv_root, part, length, back)
             dx = s_r * erx - s_t * ery
             dy = s_r * ery + s_t * erx
             if t >= start_recording:
@@ -128,14 +116,11 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
                 sums[ir, it, 1] += d_r
                 sums[ir, it, 2] += d_t
                 if has_tracers:
-                    n_credits = buffer_credit(credits, credit_ids, n_credits,
-                                              (folded * ux, folded * uy, d_r * ux - d_t * uy,
-                                               d_r * uy + d_t * ux), t, k)
-                    if n_credits == credits.shape[0]:
-                        updates += move_tracers_annulus(credits, credit_ids, n_credits,
-                                                        influence, tracers, cells, walls,
-                                                        tsums, tbins)
-                        n_credits = 0
+                    n_credits, moved = credit_tracers(
+                        move_tracers_annulus, walk, n_credits,
+                        (folded * ux, folded * uy, d_r * ux - d_t * uy, d_r * uy + d_t * ux), t,
+                        k)
+                    updates += moved
             x += dx
             y += dy
             e2 = x * x + y * y
@@ -145,11 +130,8 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
                 x *= folded / re
                 y *= folded / re
     if has_tracers:
-        updates += move_tracers_annulus(credits, credit_ids, n_credits, influence, tracers,
-                                        cells, walls, tsums, tbins)
-        sync_positions(tx, ty, exit_step, cells)
-        record_sample(samples, (n_spots + sample_interval - 1) // sample_interval, tx, ty,
-                      exit_step)
+        updates += flush_tracers(move_tracers_annulus, sample_positions, walk, n_credits,
+                                 (n_spots + sample_interval - 1) // sample_interval)
     return n_spots * steps, updates
 
 
@@ -161,12 +143,8 @@ def annulus_moment_field(rule, table, table_r0, table_dr, radii, step, backward,
     out = np.empty((radii.shape[0], 5))
     inv_dr = 1.0 / table_dr
     for k in range(radii.shape[0]):
-        i = table_row(table, table_r0, inv_dr, radii[k])
-        if rule == SEED_RULE:
-            m = seed_rule_moments(table[i, 0], table[i, 1], step)
-        else:
-            m = slipline_moments_from_choice(table[i, 0], table[i, 1], table[i, 2],
-                                             table[i, 3], table[i, 4], step, backward, substeps)
+        m = rule_moments(rule, table, nearest_node(radii[k], table_r0, inv_dr, table.shape[0]),
+                         1.0, step, backward, substeps)
         for j in range(5):
             out[k, j] = m[j]
     return out

@@ -10,10 +10,10 @@ taken in ``substeps`` equal parts, each credited at its (folded) midpoint like t
 import numpy as np
 
 from .jit import kernel
-from .steps import linear_cell_drift, seed_rule_step
-from .fold import bin_index, reflect_into
-from .tracers import buffer_credit, credit_buffer
-from .tracers3d import move_tracers_box3d, record_sample_3d
+from .steps import linear_cell_drift, seed_rule_part
+from .fold import bin_index, nearest_node, reflect_into
+from .tracers import BoxBins, credit_tracers, flush_tracers, tracer_walk
+from .tracers3d import ClosedBox, move_tracers_box3d, period_of, sample_positions_3d
 
 
 @kernel
@@ -37,35 +37,32 @@ def walk_closed_box(rng, x_start, z_start, burn_in, steps, substeps, step,
     inv_hx = 1.0 / bins_hx
     inv_hz = 1.0 / bins_hz
     inv_dx = 1.0 / table_dx
-    last = drift_table.shape[0] - 1
+    rows = drift_table.shape[0]
     inv_n = 1.0 / substeps
     inv_root = 1.0 / np.sqrt(substeps)
     part = step * inv_root
     start_recording = burn_in * substeps
-    tx, ty, tz, _ = tracers
-    has_tracers = tx.shape[0] > 0
-    length = cells[6][5]
+    has_tracers = tracers[0].shape[0] > 0
+    length = period_of(cells)
     updates = 0
-    parts, part_ids = credit_buffer(has_tracers, 6)
+    walk = tracer_walk(has_tracers, 6, influence, tracers, cells,
+                       ClosedBox(x_left, x_right, z_bottom, z_top), tsums,
+                       BoxBins(bins_x0, bins_z0, inv_hx, inv_hz), samples)
     n_parts = 0
-    box = (x_left, x_right, z_bottom, z_top)
-    tbins = (bins_x0, bins_z0, inv_hx, inv_hz)
     n_spots = x_start.shape[0]
     for k in range(n_spots):
         if has_tracers and k % sample_interval == 0:
-            updates += move_tracers_box3d(parts, part_ids, n_parts, influence, tracers, cells,
-                                          box, tsums, tbins)
+            updates += flush_tracers(move_tracers_box3d, sample_positions_3d, walk, n_parts,
+                                     k // sample_interval)
             n_parts = 0
-            record_sample_3d(samples, k // sample_interval, tx, ty, tz)
         x = x_start[k]
         z = z_start[k]
         y = y_start[k] if has_tracers else 0.0
         for t in range((burn_in + steps) * substeps):
-            i = min(max(int((x - table_x0) * inv_dx + 0.5), 0), last)
-            # a part is a seed-rule step of L/√n with drift d/√n: L (d/n + ξ/√n)
-            sx, sz = seed_rule_step(drift_table[i, 0] * inv_root, drift_table[i, 2] * inv_root,
-                                    part, rng.standard_normal(), rng.standard_normal())
-            sy, _ = seed_rule_step(drift_table[i, 1] * inv_root, 0.0, part,
+            i = nearest_node(x, table_x0, inv_dx, rows)
+            sx, sz = seed_rule_part(drift_table[i, 0], drift_table[i, 2], inv_root, part,
+                                    rng.standard_normal(), rng.standard_normal())
+            sy, _ = seed_rule_part(drift_table[i, 1], 0.0, inv_root, part,
                                    rng.standard_normal(), 0.0)
             if t >= start_recording:
                 mx, px = reflect_into(x + 0.5 * sx, x_left, x_right)
@@ -77,22 +74,17 @@ def walk_closed_box(rng, x_start, z_start, burn_in, steps, substeps, step,
                 sums[ix, iz, 2] += sy
                 sums[ix, iz, 3] += pz * sz
                 if has_tracers:
-                    n_parts = buffer_credit(parts, part_ids, n_parts,
-                                            (mx, (y + 0.5 * sy) % length, mz, px * sx, sy,
-                                             pz * sz), t, k)
-                    if n_parts == parts.shape[0]:
-                        updates += move_tracers_box3d(parts, part_ids, n_parts, influence,
-                                                      tracers, cells, box, tsums, tbins)
-                        n_parts = 0
+                    n_parts, moved = credit_tracers(
+                        move_tracers_box3d, walk, n_parts,
+                        (mx, (y + 0.5 * sy) % length, mz, px * sx, sy, pz * sz), t, k)
+                    updates += moved
             x, _ = reflect_into(x + sx, x_left, x_right)
             z, _ = reflect_into(z + sz, z_bottom, z_top)
             if has_tracers:
                 y = (y + sy) % length
     if has_tracers:
-        updates += move_tracers_box3d(parts, part_ids, n_parts, influence, tracers, cells, box,
-                                      tsums, tbins)
-        record_sample_3d(samples, (n_spots + sample_interval - 1) // sample_interval, tx, ty,
-                         tz)
+        updates += flush_tracers(move_tracers_box3d, sample_positions_3d, walk, n_parts,
+                                 (n_spots + sample_interval - 1) // sample_interval)
     return n_spots * steps, updates
 
 

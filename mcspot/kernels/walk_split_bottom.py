@@ -20,26 +20,26 @@ midpoint (radial and vertical components flipped where folded), to the flux.
 import numpy as np
 
 from .jit import kernel
-from .steps import (seed_rule_moments, seed_rule_step, slipline_moments_from_choice,
-                    slipline_step_from_choice, slipline_substep)
-from .walk_annulus import SEED_RULE, reflect_radially
+from .fold import bin_index, nearest_node
+from .steps import rule_moments, rule_part, seed_rule_part, slipline_substep
+from .walk_annulus import reflect_radially
 
 
 @kernel
 def ring_row(ring_table, inv_du, r, boundary_radius):
     """Table row for radius r of a slice with ring boundary R_b, and the sign of the field
     there: +1 in the outer ring, −1 (the point mirror) in the inner ring."""
-    last = ring_table.shape[0] - 1
+    rows = ring_table.shape[0]
     u = r / boundary_radius - 1.0
     if u >= 0.0:
-        return min(int(u * inv_du + 0.5), last), 1.0
-    return min(int(-u * inv_du + 0.5), last), -1.0
+        return nearest_node(u, 0.0, inv_du, rows), 1.0
+    return nearest_node(-u, 0.0, inv_du, rows), -1.0
 
 
 @kernel
 def boundary_at(boundary, inv_dz, z):
     """R_b at height z (nearest node of the uniform table over [0, H])."""
-    return boundary[min(max(int(z * inv_dz + 0.5), 0), boundary.shape[0] - 1)]
+    return boundary[nearest_node(z, 0.0, inv_dz, boundary.shape[0])]
 
 
 @kernel
@@ -74,17 +74,9 @@ def walk_split_bottom(rng, rule, r_start, substeps, step, backward, vertical_dri
             n += 1
             for _ in range(substeps):
                 i, sign = ring_row(ring_table, inv_du, r, boundary_at(boundary, inv_dz, z))
-                if rule == SEED_RULE:
-                    # a part is a seed-rule step of L/√n with drift d/√n: L (d/n + ξ/√n)
-                    s_r, s_t = seed_rule_step(sign * ring_table[i, 0] * inv_root,
-                                              sign * ring_table[i, 1] * inv_root, part,
-                                              rng.standard_normal(), rng.standard_normal())
-                else:
-                    s_r, s_t = slipline_step_from_choice(
-                        sign * ring_table[i, 0], sign * ring_table[i, 1],
-                        sign * ring_table[i, 2], sign * ring_table[i, 3], ring_table[i, 4],
-                        length, back, rng.random(), rng.random())
-                s_z, _ = seed_rule_step(vertical_drift * inv_root, 0.0, part,
+                s_r, s_t = rule_part(rng, rule, ring_table, i, sign, inv_root, part, length,
+                                     back)
+                s_z, _ = seed_rule_part(vertical_drift, 0.0, inv_root, part,
                                         rng.standard_normal(), 0.0)
                 # midpoint, in the plane spanned by r̂ and θ̂ at the start
                 a = r + 0.5 * s_r
@@ -97,8 +89,8 @@ def walk_split_bottom(rng, rule, r_start, substeps, step, backward, vertical_dri
                     if zm < 0.0:
                         zm = -zm
                         pz = -1.0
-                    ir = min(max(int((folded - bins_r0) * inv_hr), 0), nr - 1)
-                    iz = min(int(zm * inv_hz), nz - 1)
+                    ir = bin_index(folded, bins_r0, inv_hr, nr)
+                    iz = bin_index(zm, 0.0, inv_hz, nz)
                     sums[ir, iz, 0] += inv_n
                     sums[ir, iz, 1] += parity * (a * s_r + b * s_t) / rm
                     sums[ir, iz, 2] += (a * s_t - b * s_r) / rm
@@ -129,12 +121,7 @@ def split_bottom_moment_field(rule, ring_table, ring_du, boundary, boundary_dz, 
     for k in range(radii.shape[0]):
         i, sign = ring_row(ring_table, inv_du, radii[k],
                            boundary_at(boundary, inv_dz, heights[k]))
-        t = ring_table[i]
-        if rule == SEED_RULE:
-            m = seed_rule_moments(sign * t[0], sign * t[1], step)
-        else:
-            m = slipline_moments_from_choice(sign * t[0], sign * t[1], sign * t[2],
-                                             sign * t[3], t[4], step, backward, substeps)
+        m = rule_moments(rule, ring_table, i, sign, step, backward, substeps)
         for j in range(5):
             out[k, j] = m[j]
     return out
