@@ -203,27 +203,35 @@ def linear_cell_drift(x, alpha, shear_drift, shear_width):
 
 
 @inline_kernel
-def rule_part(rng, rule, table, i, sign, inv_root, part, length, back):
-    """One part (of n) of a spot step of ``rule`` from the table row ``table[i]``, its
-    vectors times ``sign`` (±1; the split-bottom cell's point mirror): the seed rule's
-    L (d/n + ξ/√n) (two normals drawn; ``part`` = L/√n, ``inv_root`` = 1/√n), or a slip-line
-    step of ``length`` with backward fraction ``back`` (two uniforms drawn;
-    ``slipline_substep``). Returns the part's two components in the table's frame."""
+def rule_part(rng, rule, row, sign, inv_root, part, length, back):
+    """One part (of n) of a spot step of ``rule`` from the table row ``row`` (a tuple of
+    its five values: pass scalars, not the table, to this per-part helper: an array argument
+    of an inlined function measured a third slower), its vectors times ``sign`` (±1; the
+    split-bottom cell's point mirror): the seed rule's L (d/n + ξ/√n) (two normals drawn;
+    ``part`` = L/√n, ``inv_root`` = 1/√n), or a slip-line step of ``length`` with backward
+    fraction ``back`` (two uniforms drawn; ``slipline_substep``). Returns the part's two
+    components in the table's frame."""
     if rule == SEED_RULE:
-        return seed_rule_part(sign * table[i, 0], sign * table[i, 1], inv_root, part,
+        return seed_rule_part(sign * row[0], sign * row[1], inv_root, part,
                               rng.standard_normal(), rng.standard_normal())
-    return slipline_step_from_choice(sign * table[i, 0], sign * table[i, 1],
-                                     sign * table[i, 2], sign * table[i, 3], table[i, 4],
-                                     length, back, rng.random(), rng.random())
+    return slipline_step_from_choice(sign * row[0], sign * row[1], sign * row[2],
+                                     sign * row[3], row[4], length, back, rng.random(),
+                                     rng.random())
 
 
-@inline_kernel
-def rule_moments(rule, table, i, sign, step, backward, substeps):
+@kernel
+def rule_moments(rule, row, sign, step, backward, substeps):
     """Mean and covariance of one spot step (all its ``substeps`` parts) of ``rule`` from
-    the table row ``table[i]``, its vectors times ``sign``: (m_1, m_2, C_11, C_12, C_22) in
-    the table's frame (the sign flips the mean and keeps the covariance)."""
+    the table row ``row`` (its five values), its vectors times ``sign``: (m_1, m_2, C_11,
+    C_12, C_22) in the table's frame (the sign flips the mean and keeps the covariance)."""
     if rule == SEED_RULE:
-        return seed_rule_moments(sign * table[i, 0], sign * table[i, 1], step)
-    return slipline_moments_from_choice(sign * table[i, 0], sign * table[i, 1],
-                                        sign * table[i, 2], sign * table[i, 3], table[i, 4],
-                                        step, backward, substeps)
+        return seed_rule_moments(sign * row[0], sign * row[1], step)
+    return slipline_moments_from_choice(sign * row[0], sign * row[1], sign * row[2],
+                                        sign * row[3], row[4], step, backward, substeps)
+
+
+@kernel
+def row_of(table, i):
+    """Row i of a step table (``annulus_step_table``) as a tuple of its five values, for
+    ``rule_part`` and ``rule_moments``."""
+    return table[i, 0], table[i, 1], table[i, 2], table[i, 3], table[i, 4]

@@ -503,27 +503,24 @@ def tracer_walk(has_tracers, width, influence_params, tracers, cells, bounds, ts
 
 
 @inline_kernel
-def credit_tracers(move, walk, n_credits, values, step_index, spot):
-    """Buffer one credit (``buffer_credit``) of the walk's ``TracerWalk``; when that fills
-    the buffer, move the tracers for it with ``move`` (``move_tracers``,
-    ``move_tracers_annulus``, ``move_tracers_box3d``). Returns (credits buffered now,
-    tracer updates)."""
-    n_credits = buffer_credit(walk.credits, walk.credit_ids, n_credits, values, step_index,
-                              spot)
-    if n_credits == walk.credits.shape[0]:
-        return 0, move(walk.credits, walk.credit_ids, n_credits, walk.influence, walk.tracers,
-                       walk.cells, walk.bounds, walk.tsums, walk.bins)
-    return n_credits, 0
+def flush_tracers(move, walk, n_credits):
+    """Move the tracers for the walk's ``n_credits`` buffered credits (``buffer_credit`` into
+    ``walk.credits``, ``walk.credit_ids``) with ``move`` (``move_tracers``,
+    ``move_tracers_annulus``, ``move_tracers_box3d``); the walks call it when the buffer is
+    full. Returns the tracer updates; the buffer is empty after it. (The walks buffer with
+    ``buffer_credit`` themselves: passing the ``TracerWalk`` to an inlined helper at every
+    credit measured the tracer walk a third slower; here, on the rare full buffer, it costs
+    nothing.)"""
+    return move(walk.credits, walk.credit_ids, n_credits, walk.influence, walk.tracers,
+                walk.cells, walk.bounds, walk.tsums, walk.bins)
 
 
 @inline_kernel
-def flush_tracers(move, sample, walk, n_credits, row):
-    """Move the tracers for the walk's ``n_credits`` buffered credits with ``move``, then
-    ``sample(samples, row, tracers, cells)`` (``sample_positions``,
-    ``tracers3d.sample_positions_3d``) their positions into ``samples[row]``; the walks do
-    it before every ``sample_interval``-th spot and after the last. Returns the tracer
-    updates; the buffer is empty after it."""
-    updates = move(walk.credits, walk.credit_ids, n_credits, walk.influence, walk.tracers,
-                   walk.cells, walk.bounds, walk.tsums, walk.bins)
+def sample_tracers(move, sample, walk, n_credits, row):
+    """``flush_tracers``, then ``sample(samples, row, tracers, cells)``
+    (``sample_positions``, ``tracers3d.sample_positions_3d``) the tracers' positions into
+    ``samples[row]``: the walks do it before every ``sample_interval``-th spot and after the
+    last. Returns the tracer updates."""
+    updates = flush_tracers(move, walk, n_credits)
     sample(walk.samples, row, walk.tracers, walk.cells)
     return updates

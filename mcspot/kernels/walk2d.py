@@ -15,8 +15,8 @@ import numpy as np
 from .jit import kernel
 from .fold import bin_index, reflect_into
 from .steps import drift_direction, seed_rule_step
-from .tracers import (BoxBins, SiloBox, SortedCells, credit_tracers, flush_tracers, move_tracers,
-                      sample_positions, tracer_walk)
+from .tracers import (BoxBins, SiloBox, SortedCells, buffer_credit, flush_tracers,
+                      move_tracers, sample_positions, sample_tracers, tracer_walk)
 
 
 @kernel
@@ -108,10 +108,11 @@ def walk_box(rng, n_spots, step,
                        SiloBox(x_left, x_right, z_bottom, z_top, inject_lo, inject_hi), tsums,
                        BoxBins(bins_x0, bins_z0, inv_hx, inv_hz), samples)
     n_credits = 0
+    credits, credit_ids = walk.credits, walk.credit_ids
     for spot in range(n_spots):
         if has_tracers and spot % sample_interval == 0:
-            updates += flush_tracers(move_tracers, sample_positions, walk, n_credits,
-                                     spot // sample_interval)
+            updates += sample_tracers(move_tracers, sample_positions, walk, n_credits,
+                                      spot // sample_interval)
             n_credits = 0
         x = inject_lo + (inject_hi - inject_lo) * rng.random()
         z = z_bottom
@@ -128,9 +129,11 @@ def walk_box(rng, n_spots, step,
             if mz < z_top:
                 credit_step(sums, mx, mz, px * sx, pz * sz, bins_x0, bins_z0, inv_hx, inv_hz)
                 if has_tracers:
-                    n_credits, moved = credit_tracers(move_tracers, walk, n_credits,
-                                                      (mx, mz, px * sx, pz * sz), steps + n, spot)
-                    updates += moved
+                    n_credits = buffer_credit(credits, credit_ids, n_credits,
+                                              (mx, mz, px * sx, pz * sz), steps + n, spot)
+                    if n_credits == credits.shape[0]:
+                        updates += flush_tracers(move_tracers, walk, n_credits)
+                        n_credits = 0
             x = xe
             z = ze
             if z >= z_top:
@@ -138,6 +141,6 @@ def walk_box(rng, n_spots, step,
                 break
         steps += n
     if has_tracers:
-        updates += flush_tracers(move_tracers, sample_positions, walk, n_credits,
-                                 (n_spots + sample_interval - 1) // sample_interval)
+        updates += sample_tracers(move_tracers, sample_positions, walk, n_credits,
+                                  (n_spots + sample_interval - 1) // sample_interval)
     return exited, stuck, steps, updates

@@ -14,10 +14,11 @@ import numpy as np
 
 from .jit import kernel
 from .fold import nearest_node
-from .tracers import (AnnulusWalls, PolarBins, credit_tracers, flush_tracers,
-                      move_tracers_annulus, polar_bin, sample_positions, tracer_walk)
+from .tracers import (AnnulusWalls, PolarBins, buffer_credit, flush_tracers,
+                      move_tracers_annulus, polar_bin, sample_positions, sample_tracers,
+                      tracer_walk)
 from .steps import (SEED_RULE, SLIPLINE_RULE, mcp_drift_direction, rule_moments,  # noqa: F401
-                    rule_part, slipline_choice, slipline_substep)
+                    row_of, rule_part, slipline_choice, slipline_substep)
 
 
 @kernel
@@ -85,12 +86,13 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
     updates = 0
     walk = tracer_walk(has_tracers, 4, influence, tracers, cells, AnnulusWalls(r_in, r_out),
                        tsums, PolarBins(bins_r0, inv_hr, bins_htheta), samples)
+    credits, credit_ids = walk.credits, walk.credit_ids
     n_credits = 0
     n_spots = x_start.shape[0]
     for k in range(n_spots):
         if has_tracers and k % sample_interval == 0:
-            updates += flush_tracers(move_tracers_annulus, sample_positions, walk, n_credits,
-                                     k // sample_interval)
+            updates += sample_tracers(move_tracers_annulus, sample_positions, walk, n_credits,
+                                      k // sample_interval)
             n_credits = 0
         x = x_start[k]
         y = y_start[k]
@@ -98,8 +100,8 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
             r = np.sqrt(x * x + y * y)
             erx = x / r
             ery = y / r
-            s_r, s_t = rule_part(rng, rule, table, nearest_node(r, table_r0, inv_dr, rows), 1.0,
-                                 inv_root, part, length, back)
+            row = row_of(table, nearest_node(r, table_r0, inv_dr, rows))
+            s_r, s_t = rule_part(rng, rule, row, 1.0, inv_root, part, length, back)
             dx = s_r * erx - s_t * ery
             dy = s_r * ery + s_t * erx
             if t >= start_recording:
@@ -116,11 +118,12 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
                 sums[ir, it, 1] += d_r
                 sums[ir, it, 2] += d_t
                 if has_tracers:
-                    n_credits, moved = credit_tracers(
-                        move_tracers_annulus, walk, n_credits,
-                        (folded * ux, folded * uy, d_r * ux - d_t * uy, d_r * uy + d_t * ux), t,
-                        k)
-                    updates += moved
+                    n_credits = buffer_credit(credits, credit_ids, n_credits,
+                                              (folded * ux, folded * uy, d_r * ux - d_t * uy,
+                                               d_r * uy + d_t * ux), t, k)
+                    if n_credits == credits.shape[0]:
+                        updates += flush_tracers(move_tracers_annulus, walk, n_credits)
+                        n_credits = 0
             x += dx
             y += dy
             e2 = x * x + y * y
@@ -130,8 +133,8 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
                 x *= folded / re
                 y *= folded / re
     if has_tracers:
-        updates += flush_tracers(move_tracers_annulus, sample_positions, walk, n_credits,
-                                 (n_spots + sample_interval - 1) // sample_interval)
+        updates += sample_tracers(move_tracers_annulus, sample_positions, walk, n_credits,
+                                  (n_spots + sample_interval - 1) // sample_interval)
     return n_spots * steps, updates
 
 
@@ -143,7 +146,8 @@ def annulus_moment_field(rule, table, table_r0, table_dr, radii, step, backward,
     out = np.empty((radii.shape[0], 5))
     inv_dr = 1.0 / table_dr
     for k in range(radii.shape[0]):
-        m = rule_moments(rule, table, nearest_node(radii[k], table_r0, inv_dr, table.shape[0]),
+        m = rule_moments(rule, row_of(table, nearest_node(radii[k], table_r0, inv_dr,
+                                                          table.shape[0])),
                          1.0, step, backward, substeps)
         for j in range(5):
             out[k, j] = m[j]

@@ -12,7 +12,7 @@ import numpy as np
 from .jit import kernel
 from .steps import linear_cell_drift, seed_rule_part
 from .fold import bin_index, nearest_node, reflect_into
-from .tracers import BoxBins, credit_tracers, flush_tracers, tracer_walk
+from .tracers import BoxBins, buffer_credit, flush_tracers, sample_tracers, tracer_walk
 from .tracers3d import ClosedBox, move_tracers_box3d, period_of, sample_positions_3d
 
 
@@ -48,12 +48,13 @@ def walk_closed_box(rng, x_start, z_start, burn_in, steps, substeps, step,
     walk = tracer_walk(has_tracers, 6, influence, tracers, cells,
                        ClosedBox(x_left, x_right, z_bottom, z_top), tsums,
                        BoxBins(bins_x0, bins_z0, inv_hx, inv_hz), samples)
+    parts, part_ids = walk.credits, walk.credit_ids
     n_parts = 0
     n_spots = x_start.shape[0]
     for k in range(n_spots):
         if has_tracers and k % sample_interval == 0:
-            updates += flush_tracers(move_tracers_box3d, sample_positions_3d, walk, n_parts,
-                                     k // sample_interval)
+            updates += sample_tracers(move_tracers_box3d, sample_positions_3d, walk, n_parts,
+                                      k // sample_interval)
             n_parts = 0
         x = x_start[k]
         z = z_start[k]
@@ -74,17 +75,19 @@ def walk_closed_box(rng, x_start, z_start, burn_in, steps, substeps, step,
                 sums[ix, iz, 2] += sy
                 sums[ix, iz, 3] += pz * sz
                 if has_tracers:
-                    n_parts, moved = credit_tracers(
-                        move_tracers_box3d, walk, n_parts,
-                        (mx, (y + 0.5 * sy) % length, mz, px * sx, sy, pz * sz), t, k)
-                    updates += moved
+                    n_parts = buffer_credit(parts, part_ids, n_parts,
+                                            (mx, (y + 0.5 * sy) % length, mz, px * sx, sy,
+                                             pz * sz), t, k)
+                    if n_parts == parts.shape[0]:
+                        updates += flush_tracers(move_tracers_box3d, walk, n_parts)
+                        n_parts = 0
             x, _ = reflect_into(x + sx, x_left, x_right)
             z, _ = reflect_into(z + sz, z_bottom, z_top)
             if has_tracers:
                 y = (y + sy) % length
     if has_tracers:
-        updates += flush_tracers(move_tracers_box3d, sample_positions_3d, walk, n_parts,
-                                 (n_spots + sample_interval - 1) // sample_interval)
+        updates += sample_tracers(move_tracers_box3d, sample_positions_3d, walk, n_parts,
+                                  (n_spots + sample_interval - 1) // sample_interval)
     return n_spots * steps, updates
 
 

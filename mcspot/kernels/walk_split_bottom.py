@@ -21,7 +21,7 @@ import numpy as np
 
 from .jit import kernel
 from .fold import bin_index, nearest_node
-from .steps import rule_moments, rule_part, seed_rule_part, slipline_substep
+from .steps import row_of, rule_moments, rule_part, seed_rule_part, slipline_substep
 from .walk_annulus import reflect_radially
 
 
@@ -74,8 +74,8 @@ def walk_split_bottom(rng, rule, r_start, substeps, step, backward, vertical_dri
             n += 1
             for _ in range(substeps):
                 i, sign = ring_row(ring_table, inv_du, r, boundary_at(boundary, inv_dz, z))
-                s_r, s_t = rule_part(rng, rule, ring_table, i, sign, inv_root, part, length,
-                                     back)
+                s_r, s_t = rule_part(rng, rule, row_of(ring_table, i), sign, inv_root, part,
+                                     length, back)
                 s_z, _ = seed_rule_part(vertical_drift, 0.0, inv_root, part,
                                         rng.standard_normal(), 0.0)
                 # midpoint, in the plane spanned by r̂ and θ̂ at the start
@@ -121,7 +121,7 @@ def split_bottom_moment_field(rule, ring_table, ring_du, boundary, boundary_dz, 
     for k in range(radii.shape[0]):
         i, sign = ring_row(ring_table, inv_du, radii[k],
                            boundary_at(boundary, inv_dz, heights[k]))
-        m = rule_moments(rule, ring_table, i, sign, step, backward, substeps)
+        m = rule_moments(rule, row_of(ring_table, i), sign, step, backward, substeps)
         for j in range(5):
             out[k, j] = m[j]
     return out
