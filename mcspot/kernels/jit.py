@@ -20,5 +20,8 @@ def kernel(func):
 def inline_kernel(func):
     """``kernel``, inlined into its callers at numba's IR level: for the small helpers of
     the tracer update, called per tracer, where a call with array arguments would pay for
-    reference counting each time (measured: the tracer update 2.4x slower)."""
+    reference counting each time (measured: the tracer update 2.4x slower). Inlining does
+    not make array arguments free everywhere: an array, or a tuple of arrays, passed to an
+    inlined helper at every walk part measured the walk 30 % slower (``steps.rule_part``
+    takes the table row's values, ``tracers.flush_tracers`` runs only on a full buffer)."""
     return njit(inline="always", **JIT_FLAGS)(func)
