@@ -200,9 +200,10 @@ class Couette(Geometry):
         state, cells, influence, tsums, samples, interval = self._tracer_state(rng, n_spots)
         steps, updates = kernels.walk_annulus(
             rng, RULES[self.rule], x, y, self.burn_in, self.steps, self.substeps, self.step,
-            self.backward, self.inner_radius, self.outer_radius, table, r0, dr,
-            self.credit_fraction, self.grid.x_lo, self.grid.hx, self.grid.hz, sums,
-            state, cells, influence, tsums, samples, interval)
+            self.backward, kernels.AnnulusWalls(self.inner_radius, self.outer_radius),
+            kernels.Table(table, r0, dr), self.credit_fraction,
+            kernels.Bins(self.grid.x_lo, 0.0, self.grid.hx, self.grid.hz), sums,
+            kernels.TracerArgs(state, cells, influence, tsums, samples, interval))
         run = tr.TracerRun(samples, state[2], tsums, updates) if self.tracers else None
         return ClosedCellSums.from_kernel(sums, n_spots, steps, self.substeps, run)
 

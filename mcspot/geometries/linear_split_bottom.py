@@ -225,9 +225,10 @@ class LinearSplitBottom(Geometry):
         g = self.grid
         y, state, cells, influence, tsums, samples, interval = self._tracer_state(rng, n_spots)
         steps, updates = kernels.walk_closed_box(
-            rng, x, z, self.burn_in, self.steps, self.substeps, self.step, g.x_lo, g.x_hi,
-            g.z_lo, g.z_hi, table, x0, dx, g.x_lo, g.z_lo, g.hx, g.hz, sums,
-            y, state, cells, influence, tsums, samples, interval)
+            rng, x, z, self.burn_in, self.steps, self.substeps, self.step,
+            kernels.ClosedBox(g.x_lo, g.x_hi, g.z_lo, g.z_hi), kernels.Table(table, x0, dx),
+            kernels.Bins(g.x_lo, g.z_lo, g.hx, g.hz), sums, y,
+            kernels.TracerArgs(state, cells, influence, tsums, samples, interval))
         run = tr.TracerRun(samples, np.full(len(state[0]), -1, dtype=np.int64), tsums,
                            updates) if self.tracers else None
         return ClosedCellSums.from_kernel(sums, n_spots, steps, self.substeps, run)

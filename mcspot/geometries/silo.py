@@ -160,10 +160,12 @@ class Silo(Geometry):
         g = self.grid
         state, cells, influence, tsums, samples, interval = self._tracer_state(rng, n_spots)
         exited, stuck, steps, updates = kernels.walk_box(
-            rng, n_spots, self.step, self.x_left, self.x_right, 0.0, self.height,
-            self.orifice_lo, self.orifice_hi, field, fx0, fz0, fhx, fhz,
-            g.x_lo, g.z_lo, g.hx, g.hz, sums, self.max_steps,
-            state, cells, influence, tsums, samples, interval)
+            rng, n_spots, self.step,
+            kernels.SiloBox(self.x_left, self.x_right, 0.0, self.height, self.orifice_lo,
+                            self.orifice_hi),
+            kernels.DriftField(field, fx0, fz0, fhx, fhz), kernels.Bins(g.x_lo, g.z_lo, g.hx, g.hz),
+            sums, self.max_steps,
+            kernels.TracerArgs(state, cells, influence, tsums, samples, interval))
         run = TracerRun(samples, state[2], tsums, updates) if self.tracers else None
         return RealizationSums(sums[..., 0], sums[..., 1], sums[..., 2], n_spots, exited,
                                stuck, steps, run)

@@ -419,9 +419,10 @@ class SplitBottom(Geometry):
         start = np.full(n_spots, self.split_radius)
         exited, stuck, steps = kernels.walk_split_bottom(
             rng, RULES[self.rule], start, self.substeps, self.step, self.backward,
-            self.vertical_drift, self.inner_radius,
-            self.outer_radius, self.height, table, du, self.boundary, self.boundary_dz,
-            g.x_lo, g.hx, g.hz, sums, self.max_steps)
+            self.vertical_drift,
+            kernels.Cylinder(self.inner_radius, self.outer_radius, self.height),
+            kernels.Table(table, 1.0, du), kernels.Table(self.boundary, 0.0, self.boundary_dz),
+            kernels.Bins(g.x_lo, 0.0, g.hx, g.hz), sums, self.max_steps)
         return SplitBottomSums(sums[..., 0], sums[..., 1:], n_spots, exited, stuck, steps,
                                self.substeps)
 

@@ -3,6 +3,7 @@
 No configuration objects, no I/O, no printing. Installed as ``mcspot.kernels``.
 """
 from . import bench  # noqa: F401  (mcspot.kernels.bench: the RNG-only loops)
+from .arguments import Bins, Cylinder, DriftField, Table, TracerArgs
 from .fold import bin_index, nearest_node, reflect_into
 from .steps import (drift_direction, linear_cell_drift, mcp_drift_direction, rule_moments,
                     rule_part, seed_rule_moment_field, seed_rule_moments, seed_rule_part,
@@ -19,7 +20,8 @@ from .walk_split_bottom import split_bottom_moment_field, walk_split_bottom
 from .walk_annulus import (SEED_RULE, SLIPLINE_RULE, annulus_moment_field,
                            annulus_step_table, reflect_radially, table_row, walk_annulus)
 
-__all__ = ["drift_direction", "mcp_drift_direction", "seed_rule_moment_field",
+__all__ = ["Bins", "Cylinder", "DriftField", "Table", "TracerArgs",
+           "drift_direction", "mcp_drift_direction", "seed_rule_moment_field",
            "seed_rule_moments", "seed_rule_step", "slipline_choice",
            "slipline_moments_from_choice", "slipline_rule_moments", "slipline_rule_step",
            "slipline_step_from_choice", "slipline_substep", "rule_part", "rule_moments",

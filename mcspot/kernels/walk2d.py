@@ -63,38 +63,40 @@ def walk_box_seed_rule(rng, n_spots, step,
     """``walk_box`` without tracers; returns (spots exited, spots stuck, steps taken)."""
     none = np.empty(0)
     index = np.empty(0, dtype=np.int64)
+    cells = SortedCells(index, none, none, none, none, np.zeros(2, dtype=np.int64), 0.0, 0.0,
+                        1.0, 1.0, 1, 1, 1.0, np.zeros(1, dtype=np.int64),
+                        np.array([np.inf, -np.inf, np.inf, -np.inf]), index)
     exited, stuck, steps, _ = walk_box(
-        rng, n_spots, step, x_left, x_right, z_bottom, z_top, inject_lo, inject_hi,
-        field, field_x0, field_z0, field_hx, field_hz, bins_x0, bins_z0, bins_hx, bins_hz,
-        sums, max_steps, (none, none, index, np.empty((0, 3), dtype=np.int64)),
-        SortedCells(index, none, none, none, none, np.zeros(2, dtype=np.int64), 0.0, 0.0, 1.0,
-                    1.0, 1, 1, 1.0, np.zeros(1, dtype=np.int64),
-                    np.array([np.inf, -np.inf, np.inf, -np.inf]), index),
-        (0, 1.0, 0.0, 1.0), np.zeros((1, 1, 2)), np.empty((0, 0, 2)), 1)
+        rng, n_spots, step, (x_left, x_right, z_bottom, z_top, inject_lo, inject_hi),
+        (field, field_x0, field_z0, field_hx, field_hz), (bins_x0, bins_z0, bins_hx, bins_hz),
+        sums, max_steps,
+        ((none, none, index, np.empty((0, 3), dtype=np.int64)), cells, (0, 1.0, 0.0, 1.0),
+         np.zeros((1, 1, 2)), np.empty((0, 0, 2)), 1))
     return exited, stuck, steps
 
 
 @kernel
-def walk_box(rng, n_spots, step,
-             x_left, x_right, z_bottom, z_top, inject_lo, inject_hi,
-             field, field_x0, field_z0, field_hx, field_hz,
-             bins_x0, bins_z0, bins_hx, bins_hz, sums, max_steps,
-             tracers, cells, influence, tsums, samples, sample_interval):
+def walk_box(rng, n_spots, step, box, drift, bins, sums, max_steps, tracer):
     """Walk ``n_spots`` spots with the seed rule ΔR = L (d̂(x) + ξ).
 
-    Spots start at z_bottom, uniform on [inject_lo, inject_hi], and leave when they reach
-    z_top. ``sums[ix, iz]`` (regular bins from (bins_x0, bins_z0) with spacings
-    (bins_hx, bins_hz)) accumulates (occupancy, ΔR_x, ΔR_z) credited at step midpoints.
+    ``box`` = (x_left, x_right, z_bottom, z_top, inject_lo, inject_hi) (a ``SiloBox``),
+    ``drift`` a ``DriftField``, ``bins`` a ``Bins``, ``tracer`` a ``TracerArgs``
+    (``kernels.arguments``). Spots start at z_bottom, uniform on [inject_lo, inject_hi], and
+    leave when they reach z_top. ``sums[ix, iz]`` (the bins) accumulates (occupancy, ΔR_x, ΔR_z) credited at step midpoints.
     A spot still inside after ``max_steps`` steps is stopped and counted as stuck.
 
     Tracers (``kernels.tracers``; none when ``tracers[0]`` is empty) move at every credited
-    step: ``tracers`` = (tx, tz, exit_step, anchor), ``cells`` the sorted cells
+    step: ``tracer`` = (tracers, cells, influence, tsums, samples, sample_interval), ``tracers`` = (tx, tz, exit_step, anchor), ``cells`` the sorted cells
     (``kernels.tracers``), ``influence`` = (kind, radius, w0, 1/2σ²); their displacements
     go to ``tsums``, their positions to ``samples[k]`` before spot k·``sample_interval``
     and after the last spot (rows beyond those stay untouched).
 
     Returns (spots exited, spots stuck, steps taken, tracer updates).
     """
+    x_left, x_right, z_bottom, z_top, inject_lo, inject_hi = box
+    field, field_x0, field_z0, field_hx, field_hz = drift
+    bins_x0, bins_z0, bins_hx, bins_hz = bins
+    tracers, cells, influence, tsums, samples, sample_interval = tracer
     inv_hx = 1.0 / bins_hx
     inv_hz = 1.0 / bins_hz
     constant_drift = field.shape[0] == 1 and field.shape[1] == 1

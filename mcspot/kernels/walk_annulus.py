@@ -56,11 +56,12 @@ def reflect_radially(r, r_in, r_out):
 
 @kernel
 def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, backward,
-                 r_in, r_out, table, table_r0, table_dr, credit_fraction,
-                 bins_r0, bins_hr, bins_htheta, sums,
-                 tracers, cells, influence, tsums, samples, sample_interval):
+                 walls, step_table, credit_fraction, bins, sums, tracer):
     """Walk each spot from (x_start[k], y_start[k]) for ``burn_in`` unrecorded and ``steps``
-    recorded spot steps. ``sums[ir, itheta]`` accumulates (occupancy, ΔR_r, ΔR_θ).
+    recorded spot steps. ``walls`` = (r_in, r_out), ``step_table`` a ``Table`` of the rule's
+    step parameters over r (``annulus_step_table``), ``bins`` = (r0, 0, hr, hθ), ``tracer``
+    a ``TracerArgs`` (``kernels.arguments``). ``sums[ir, itheta]`` accumulates (occupancy,
+    ΔR_r, ΔR_θ).
 
     Tracers (none when ``tracers[0]`` is empty) move at every recorded part, by its
     credited displacement at its folded credit point: ``tracers`` = (tx, ty, exit_step, anchor),
@@ -69,6 +70,10 @@ def walk_annulus(rng, rule, x_start, y_start, burn_in, steps, substeps, step, ba
     ``samples[k]`` before spot k·``sample_interval`` and after the last spot.
 
     Returns (recorded spot steps, tracer updates)."""
+    r_in, r_out = walls
+    table, table_r0, table_dr = step_table
+    bins_r0, _, bins_hr, bins_htheta = bins
+    tracers, cells, influence, tsums, samples, sample_interval = tracer
     nr = sums.shape[0]
     nt = sums.shape[1]
     rows = table.shape[0]

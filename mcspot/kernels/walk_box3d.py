@@ -17,12 +17,13 @@ from .tracers3d import ClosedBox, move_tracers_box3d, period_of, sample_position
 
 
 @kernel
-def walk_closed_box(rng, x_start, z_start, burn_in, steps, substeps, step,
-                    x_left, x_right, z_bottom, z_top, drift_table, table_x0, table_dx,
-                    bins_x0, bins_z0, bins_hx, bins_hz, sums,
-                    y_start, tracers, cells, influence, tsums, samples, sample_interval):
+def walk_closed_box(rng, x_start, z_start, burn_in, steps, substeps, step, box, drift, bins,
+                    sums, y_start, tracer):
     """Walk each spot from (x_start[k], z_start[k]); ``sums[ix, iz]`` accumulates
     (occupancy, ΔR_x, ΔR_y, ΔR_z) over the ``steps`` recorded spot steps after ``burn_in``.
+    ``box`` = (x_left, x_right, z_bottom, z_top), ``drift`` a ``Table`` of drift vectors over
+    x (``linear_cell_table``), ``bins`` a ``Bins``, ``tracer`` a ``TracerArgs``
+    (``kernels.arguments``).
 
     Tracers (none when ``tracers[0]`` is empty): ``tracers`` = (tx, ty, tz, anchor), ``cells`` as
     in ``kernels.tracers3d`` (its period along y is the spots' too), spots starting at
@@ -32,6 +33,10 @@ def walk_closed_box(rng, x_start, z_start, burn_in, steps, substeps, step,
     and after the last spot.
 
     Returns (recorded spot steps, tracer updates)."""
+    x_left, x_right, z_bottom, z_top = box
+    drift_table, table_x0, table_dx = drift
+    bins_x0, bins_z0, bins_hx, bins_hz = bins
+    tracers, cells, influence, tsums, samples, sample_interval = tracer
     nx = sums.shape[0]
     nz = sums.shape[1]
     inv_hx = 1.0 / bins_hx

@@ -43,12 +43,18 @@ def boundary_at(boundary, inv_dz, z):
 
 
 @kernel
-def walk_split_bottom(rng, rule, r_start, substeps, step, backward, vertical_drift, r_in,
-                      r_out, height, ring_table, ring_du, boundary, boundary_dz,
-                      bins_r0, bins_hr, bins_hz, sums, max_steps):
+def walk_split_bottom(rng, rule, r_start, substeps, step, backward, vertical_drift, cell,
+                      ring, ring_boundary, bins, sums, max_steps):
     """Walk one spot from each (r_start[k], 0) until it leaves at z = ``height``.
+    ``cell`` a ``Cylinder``, ``ring`` a ``Table`` of the rule's step parameters at
+    r/R_b = 1 + k du (origin unused), ``ring_boundary`` a ``Table`` of R_b at heights
+    k dz (origin unused), ``bins`` = (r0, 0, hr, hz) (``kernels.arguments``).
     ``sums[ir, iz]`` accumulates (occupancy, ΔR_r, ΔR_θ, ΔR_z).
     Returns (spots exited, spots stuck after ``max_steps`` steps, spot steps taken)."""
+    r_in, r_out, height = cell
+    ring_table, _, ring_du = ring
+    boundary, _, boundary_dz = ring_boundary
+    bins_r0, _, bins_hr, bins_hz = bins
     nr = sums.shape[0]
     nz = sums.shape[1]
     inv_hr = 1.0 / bins_hr
