@@ -1,6 +1,7 @@
 """``mcspot bench`` of two source trees side by side, alternated, in one session.
 
-    python benchmarks/compare_trees.py AFTER_TREE [--before /tmp/before] [--alternations 5]
+    git worktree add /tmp/before COMMIT      # the baseline, checked out beside this tree
+    python benchmarks/compare_trees.py AFTER_TREE --before /tmp/before [--alternations 5]
         [--spots 400000] [--repeats 3] [--realizations 8] [--json OUT.json]
 
 Runs ``python -m mcspot bench --json`` with PYTHONPATH=BEFORE, then with PYTHONPATH=AFTER,
@@ -43,18 +44,22 @@ def figures(r: dict) -> dict:
     for w in r["walks"]:
         out[f"{w['geometry']}, {w['rule']} rule"] = (w["spot_steps_per_second"]["numba"] / 1e6,
                                                      f"M {w['unit']}/s")
-    t = r["tracers"]["updates_per_second"]
-    out["silo tracers (walk with tracers)"] = (t["numba"] / 1e6, "M updates/s")
-    if t.get("numba_tracer_part"):
-        out["silo tracers (tracer share only)"] = (t["numba_tracer_part"] / 1e6,
-                                                   "M updates/s")
+    # one tracer bench (a dict, older trees) or one per geometry that has one (a list)
+    benches = r["tracers"] if isinstance(r["tracers"], list) else [dict(r["tracers"],
+                                                                        geometry="silo")]
+    for b in benches:
+        t = b["updates_per_second"]
+        out[f"{b['geometry']} tracers (walk with tracers)"] = (t["numba"] / 1e6, "M updates/s")
+        if t.get("numba_tracer_part"):
+            out[f"{b['geometry']} tracers (tracer share only)"] = (
+                t["numba_tracer_part"] / 1e6, "M updates/s")
     return out
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("after", help="the source tree to compare (its PYTHONPATH)")
-    p.add_argument("--before", default="/tmp/before", help="the baseline tree")
+    p.add_argument("--before", required=True, help="the baseline tree (e.g. a git worktree)")
     p.add_argument("--alternations", type=int, default=5)
     p.add_argument("--spots", type=int, default=400_000)
     p.add_argument("--repeats", type=int, default=3)
