@@ -100,3 +100,24 @@ def test_a_kind_registered_twice_is_refused():
     with pytest.raises(ValueError, match="registered twice"):
         registry.register(imposter)
     assert registry.geometry_class(cls.kind) is cls
+
+
+def test_old_module_names_still_import_with_a_warning():
+    import importlib
+    import sys
+
+    from mcspot.physics import torque_minimization
+    sys.modules.pop("mcspot.torque_minimization", None)
+    with pytest.warns(DeprecationWarning, match="mcspot.physics.torque_minimization"):
+        old = importlib.import_module("mcspot.torque_minimization")
+    assert old.band_center is torque_minimization.band_center
+    with pytest.raises(ModuleNotFoundError):
+        importlib.import_module("mcspot.no_such_module")
+
+
+def test_the_built_in_smoke_settings_are_the_silo_run_files():
+    import os
+    runs = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
+        os.path.abspath(__file__)))), "runs")
+    assert config.load(quick=True) == config.load(os.path.join(runs, "silo.toml"), quick=True)
+    assert config.load(quick=True) != config.load()
