@@ -160,9 +160,9 @@ class Couette(Geometry):
     @cached_property
     def _radial(self):
         """The continuum radial solution on a fine grid of cell centres inside the bins."""
-        factor = max(1, math.ceil(self.grid.hx / (self.step / 400.0)))
+        factor = max(1, math.ceil(self.grid.hr / (self.step / 400.0)))
         fine = self.grid.refined(factor)
-        r = fine.x
+        r = fine.r
         sol = solve_annulus_zero_radial_flux(r, self.step_moments(r))
         if self.rule == "seed":
             # azimuthal speed at the wall, linearly extrapolated from the first two fine cells
@@ -202,7 +202,7 @@ class Couette(Geometry):
             rng, RULES[self.rule], x, y, self.burn_in, self.steps, self.substeps, self.step,
             self.backward, kernels.AnnulusWalls(self.inner_radius, self.outer_radius),
             kernels.Table(table, r0, dr), self.credit_fraction,
-            kernels.Bins(self.grid.x_lo, 0.0, self.grid.hx, self.grid.hz), sums,
+            kernels.Bins(self.grid.r_lo, 0.0, self.grid.hr, self.grid.htheta), sums,
             kernels.TracerArgs(state, cells, influence, tsums, samples, interval))
         run = tr.TracerRun(samples, state[2], tsums, updates) if self.tracers else None
         return ClosedCellSums.from_kernel(sums, n_spots, steps, self.substeps, run)
@@ -237,7 +237,7 @@ class Couette(Geometry):
         inside = samples[:-1] if len(samples) > 1 else samples
         x, y = inside[..., 0].ravel(), inside[..., 1].ravel()
         theta = np.mod(np.arctan2(y, x), 2 * math.pi)
-        counts, _, _ = np.histogram2d(np.hypot(x, y), theta, bins=(g.x_edges, g.z_edges))
+        counts, _, _ = np.histogram2d(np.hypot(x, y), theta, bins=(g.r_edges, g.theta_edges))
         return counts / len(inside)
 
     def tracer_summary(self, run: tr.TracerRun, b_p_values=()) -> dict:
@@ -259,9 +259,9 @@ class Couette(Geometry):
         r = sol.r
 
         def bin_average(values):
-            per_bin = (values * r).reshape(self.grid.nx, factor).sum(axis=1) \
-                / r.reshape(self.grid.nx, factor).sum(axis=1)
-            return np.repeat(per_bin[:, None], self.grid.nz, axis=1)
+            per_bin = (values * r).reshape(self.grid.nr, factor).sum(axis=1) \
+                / r.reshape(self.grid.nr, factor).sum(axis=1)
+            return np.repeat(per_bin[:, None], self.grid.ntheta, axis=1)
 
         out = {"spot_density": bin_average(sol.density),
                "velocity_r": np.zeros(self.grid.shape),
@@ -277,12 +277,12 @@ class Couette(Geometry):
         ``SMOOTHING_SUBRADII`` sub-bin centres."""
         sol, _, wall_speed = self._radial
         g, n = self.grid, SMOOTHING_SUBRADII
-        radii = g.x_lo + (np.arange(g.nx * n) + 0.5) * (g.hx / n)
+        radii = g.r_lo + (np.arange(g.nr * n) + 0.5) * (g.hr / n)
         smooth = tr.smooth_azimuthal(self.tracers.influence, radii, sol.r,
                                      -sol.flux_theta / wall_speed, self.inner_radius,
                                      self.outer_radius)
-        per_bin = (smooth * radii).reshape(g.nx, n).sum(axis=1) / radii.reshape(g.nx, n).sum(axis=1)
-        return np.repeat(per_bin[:, None], g.nz, axis=1)
+        per_bin = (smooth * radii).reshape(g.nr, n).sum(axis=1) / radii.reshape(g.nr, n).sum(axis=1)
+        return np.repeat(per_bin[:, None], g.ntheta, axis=1)
 
     def nuisance_response(self, refine: int = 0) -> dict[str, np.ndarray]:
         """The wall layer, a few (sub-)steps thick, is not resolved by the continuum limit:
@@ -298,7 +298,7 @@ class Couette(Geometry):
         margin = compare.exclude_walls * self.step
         if field.startswith("tracer_") and self.tracers:
             margin += self.tracers.influence.radius
-        r = self.grid.x
+        r = self.grid.r
         keep = (r >= self.inner_radius + margin) & (r <= self.outer_radius - margin)
         return np.broadcast_to(keep[:, None], self.grid.shape)
 
@@ -309,11 +309,11 @@ class Couette(Geometry):
     def analysis(self, fields: dict, continuum: dict) -> dict:
         """Exponential decay length of u_θ over R_i + L ≤ r ≤ R_i + 3L (issue 3 item 7),
         Monte Carlo (weighted least squares on ln u_θ, with its standard error) and continuum."""
-        r = self.grid.x
+        r = self.grid.r
         rows = np.flatnonzero((r >= self.inner_radius + self.step - 1e-9)
                               & (r <= self.inner_radius + 3 * self.step + 1e-9))
         mean = fields["velocity_theta"].mean.mean(axis=1)[rows]
-        sem = np.sqrt((fields["velocity_theta"].sem ** 2).mean(axis=1)[rows] / self.grid.nz)
+        sem = np.sqrt((fields["velocity_theta"].sem ** 2).mean(axis=1)[rows] / self.grid.ntheta)
         out = {"decay_length_range": [self.inner_radius + self.step,
                                       self.inner_radius + 3 * self.step],
                "step": self.step}
@@ -359,13 +359,13 @@ class Couette(Geometry):
         ax0.set(aspect="equal", xlabel="x (d)", ylabel="y (d)",
                 title=f"drift direction d̂, φ = {cfg.material.friction_angle:g}°")
 
-        sem = result.fields["velocity_theta"].sem.mean(axis=1) / math.sqrt(grid.nz)
+        sem = result.fields["velocity_theta"].sem.mean(axis=1) / math.sqrt(grid.ntheta)
         mean = result.fields["velocity_theta"].mean.mean(axis=1)
         ok = mean > 0
-        ax1.errorbar(grid.x[ok] - r_in, mean[ok], yerr=sem[ok], fmt="o", ms=3,
+        ax1.errorbar(grid.r[ok] - r_in, mean[ok], yerr=sem[ok], fmt="o", ms=3,
                      label=f"Monte Carlo ({cfg.walk.rule} rule, {cfg.walk.substeps} sub-step"
                            f"{'s' if cfg.walk.substeps > 1 else ''})")
-        ax1.plot(grid.x - r_in, result.continuum["velocity_theta"][:, 0], "k-", lw=1.2,
+        ax1.plot(grid.r - r_in, result.continuum["velocity_theta"][:, 0], "k-", lw=1.2,
                  label="continuum")
         analysis = self.analysis(result.fields, result.continuum)
         ax1.set(yscale="log", xlabel="r − R_i (d)", ylabel="u_θ / inner-wall speed",

@@ -288,7 +288,7 @@ class SplitBottom(Geometry):
     def refinement(self) -> int:
         """Solver cells no wider than L/8 (the density has a cusp at R_b)."""
         g = self.grid
-        return max(1, math.ceil(max(g.hx, g.hz) / (self.step / 8.0) - 1e-9))
+        return max(1, math.ceil(max(g.hr, g.hz) / (self.step / 8.0) - 1e-9))
 
     def solver_inputs(self, boundary: np.ndarray):
         """The arguments of ``continuum.solve_axisymmetric_fokker_planck`` but the source,
@@ -297,8 +297,8 @@ class SplitBottom(Geometry):
         the mean step sits where the kernel has it), else halfway; each part's rate
         v = (m_r − (D_rr − D_θθ)/r) / D_rr is taken at its middle, D = C/2."""
         fine = self.grid.refined(self.refinement)
-        h = fine.hx
-        rc, z = fine.x, fine.z
+        h = fine.hr
+        rc, z = fine.r, fine.z
         rb = boundary[np.clip(np.rint(z / self.boundary_dz).astype(int), 0, len(boundary) - 1)]
         left = rc[:-1, None]
         crosses = (left < rb[None, :]) & (rb[None, :] < left + h)
@@ -321,13 +321,13 @@ class SplitBottom(Geometry):
         """(the continuum solution for ``boundary``, ρ at R_b in every solver row)."""
         inputs = self.solver_inputs(boundary)
         fine = inputs[0]
-        h = fine.hx
-        source = segment_overlap(fine.x_edges, self.split_radius - h / 2,
+        h = fine.hr
+        source = segment_overlap(fine.r_edges, self.split_radius - h / 2,
                                  self.split_radius + h / 2) / h
         sol = solve_axisymmetric_fokker_planck(*inputs, source)
         rb = boundary[np.clip(np.rint(fine.z / self.boundary_dz).astype(int), 0,
                               len(boundary) - 1)]
-        face = np.clip(np.searchsorted(fine.x, rb) - 1, 0, fine.nx - 2)
+        face = np.clip(np.searchsorted(fine.r, rb) - 1, 0, fine.nr - 2)
         d_rr = 0.5 * self.moments(rb, fine.z, boundary)[:, 2]
         return sol, sol.split_potential[face, np.arange(fine.nz)] / d_rr
 
@@ -340,7 +340,7 @@ class SplitBottom(Geometry):
         change = math.inf
         for iteration in range(1, BAND_ITERATIONS + 1):
             sol, _ = self._solve(boundary)
-            r, z = sol.grid.x, sol.grid.z
+            r, z = sol.grid.r, sol.grid.z
             rb = np.interp(z, z_nodes, boundary)
             weight = sol.density * (np.abs(r[:, None] - rb[None, :]) <= FIT_HALF_WIDTH * self.step)
             centre = (r @ weight) / weight.sum(axis=0)
@@ -377,18 +377,18 @@ class SplitBottom(Geometry):
         """Volume averages over the bins of values on ``grid.refined(factor)``."""
         g = self.grid
         r = g.refined(factor).x
-        weighted = (fine_values * r[:, None]).reshape(g.nx, factor, g.nz, factor).sum(axis=(1, 3))
-        return weighted / (r.reshape(g.nx, factor).sum(axis=1)[:, None] * factor)
+        weighted = (fine_values * r[:, None]).reshape(g.nr, factor, g.nz, factor).sum(axis=(1, 3))
+        return weighted / (r.reshape(g.nr, factor).sum(axis=1)[:, None] * factor)
 
     def angular_velocity(self, u_theta: np.ndarray) -> np.ndarray:
         """ω of the bins from the bin-averaged spot-driven u_θ: the inner ring's rigid
         rotation averaged over each bin (volume-weighted Ω r inside R_b(z), over Ω r_c)
         plus u_θ R_b / (jump r_c)."""
         g = self.grid
-        lo, hi = g.x_edges[:-1, None], g.x_edges[1:, None]
+        lo, hi = g.r_edges[:-1, None], g.r_edges[1:, None]
         boundary = self.boundary_at(g.z)[None, :]
         inside = np.clip(np.minimum(hi, boundary), lo, None)
-        rc = g.x[:, None]
+        rc = g.r[:, None]
         rigid = (inside ** 3 - lo ** 3) / 3.0 / (0.5 * (hi ** 2 - lo ** 2) * rc)
         return rigid + u_theta * boundary / (self.jump[None, :] * rc)
 
@@ -422,13 +422,13 @@ class SplitBottom(Geometry):
             self.vertical_drift,
             kernels.Cylinder(self.inner_radius, self.outer_radius, self.height),
             kernels.Table(table, 1.0, du), kernels.Table(self.boundary, 0.0, self.boundary_dz),
-            kernels.Bins(g.x_lo, 0.0, g.hx, g.hz), sums, self.max_steps)
+            kernels.Bins(g.r_lo, 0.0, g.hr, g.hz), sums, self.max_steps)
         return SplitBottomSums(sums[..., 0], sums[..., 1:], n_spots, exited, stuck, steps,
                                self.substeps)
 
     @property
     def bin_volumes(self) -> np.ndarray:
-        e = self.grid.x_edges
+        e = self.grid.r_edges
         ring = math.pi * (e[1:] ** 2 - e[:-1] ** 2) * self.grid.hz
         return np.repeat(ring[:, None], self.grid.nz, axis=1)
 
@@ -455,7 +455,7 @@ class SplitBottom(Geometry):
         z = g.z
         rows = (z >= compare.exclude_bottom * self.step) & \
             (z <= self.height - compare.exclude_top * self.step)
-        distance = np.abs(g.x[:, None] - self.boundary_at(z)[None, :])
+        distance = np.abs(g.r[:, None] - self.boundary_at(z)[None, :])
         return rows[None, :] & (distance >= compare.exclude_boundary * self.part_length)
 
     @staticmethod
@@ -479,13 +479,13 @@ class SplitBottom(Geometry):
         for iz in rows:
             rb = float(self.boundary_at(g.z[iz]))
             # the bins next to R_b, where parts smear the jump, are left out (as in compare)
-            near = (np.abs(g.x - rb) <= FIT_HALF_WIDTH * self.step) & \
-                (np.abs(g.x - rb) >= self.exclude_boundary * self.part_length)
+            near = (np.abs(g.r - rb) <= FIT_HALF_WIDTH * self.step) & \
+                (np.abs(g.r - rb) >= self.exclude_boundary * self.part_length)
             try:
-                mc = fit_erf_profile(g.x[near], omega.mean[near, iz], omega.sem[near, iz])
+                mc = fit_erf_profile(g.r[near], omega.mean[near, iz], omega.sem[near, iz])
                 # the continuum with the Monte Carlo's weights: ω(r) is not an erf, so the
                 # fitted width depends on the weights
-                cont = fit_erf_profile(g.x[near], continuum["angular_velocity"][near, iz],
+                cont = fit_erf_profile(g.r[near], continuum["angular_velocity"][near, iz],
                                        omega.sem[near, iz])
             except (ValueError, RuntimeError):
                 continue
@@ -545,10 +545,10 @@ class SplitBottom(Geometry):
         picks = sorted({int(round(k)) for k in np.linspace(0, len(heights) - 1, 3)}) \
             if len(heights) else []
         rs = geometry.split_radius
-        window = np.abs(grid.x - rs) <= 6 * step
+        window = np.abs(grid.r - rs) <= 6 * step
         for colour, k in zip(("tab:blue", "tab:orange", "tab:green"), picks):
             iz = int(np.argmin(np.abs(grid.z - heights[k])))
-            x = grid.x[window]
+            x = grid.r[window]
             ax0.errorbar((x - rs) / step, omega.mean[window, iz], yerr=omega.sem[window, iz],
                          fmt="o", ms=3, color=colour, label=f"z = {grid.z[iz]:.3g} d")
             ax0.plot((x - rs) / step, result.continuum["angular_velocity"][window, iz], "-",

@@ -12,8 +12,11 @@ class Grid:
     """Regular bins on [x_lo, x_hi] × [z_lo, z_hi]; fields are indexed [first, second].
 
     ``axes`` names the two coordinates: ("x", "z") for a Cartesian cross-section,
-    ("r", "theta") for a polar one, where x_* and z_* hold r and θ and bins are annular
-    sectors, or ("r", "z") for an axisymmetric (cylinder) cross-section.
+    ("r", "theta") for a polar one, whose bins are annular sectors, or ("r", "z") for an
+    axisymmetric (cylinder) cross-section. The stored fields are named for the Cartesian
+    case (x_* the first axis, z_* the second); every one of them can also be read by its
+    axis's name: ``r``, ``r_edges``, ``r_lo``, ``r_hi``, ``nr``, ``hr`` on an (r, θ) grid,
+    ``theta``, ``theta_edges``, ``ntheta``, ``htheta``, ...
     """
     x_lo: float
     x_hi: float
@@ -22,6 +25,16 @@ class Grid:
     nx: int
     nz: int
     axes: tuple[str, str] = ("x", "z")
+
+    def __getattr__(self, name):
+        axes = self.__dict__.get("axes")
+        if axes is None or name.startswith("_"):
+            raise AttributeError(name)
+        for axis, stored in zip(axes, ("x", "z")):
+            for pattern in ("{}", "{}_edges", "{}_lo", "{}_hi", "n{}", "h{}"):
+                if name == pattern.format(axis):
+                    return getattr(self, pattern.format(stored))
+        raise AttributeError(f"a grid with axes {axes} has no {name!r}")
 
     @classmethod
     def covering(cls, x_lo, x_hi, z_lo, z_hi, spacing) -> "Grid":
