@@ -3,7 +3,10 @@ are for people, measured side by side, see README)."""
 import json
 import math
 
+import pytest
 
+
+@pytest.mark.slow
 def test_bench_json_is_complete_and_consistent(run_cli):
     proc = run_cli("bench", "--json", "--spots", "3000", "--repeats", "1", "--realizations",
                    "2", "--dask")

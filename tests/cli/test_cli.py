@@ -26,6 +26,7 @@ def small_run(tmp_path_factory, run_cli):
     return folder, proc
 
 
+@pytest.mark.slow
 def test_run_prints_summary_and_verdict(small_run):
     folder, proc = small_run
     out = proc.stdout
@@ -37,6 +38,7 @@ def test_run_prints_summary_and_verdict(small_run):
     assert not [p for p in os.listdir(folder) if ".tmp-" in p]
 
 
+@pytest.mark.slow
 def test_result_file_layout(small_run):
     folder, _ = small_run
     with h5py.File(folder / "small.h5", "r") as f:
@@ -58,6 +60,7 @@ def test_result_file_layout(small_run):
         assert f["run"].attrs["spots"] == f["run"].attrs["spots_exited"] == 18000
 
 
+@pytest.mark.slow
 def test_info_and_compare_json(small_run, run_cli):
     folder, _ = small_run
     info = run_cli("info", "small.h5", "--json", cwd=folder)
@@ -75,12 +78,14 @@ def test_info_and_compare_json(small_run, run_cli):
         assert {"chi2", "dof", "p_value", "max_abs_z"} <= set(f)
 
 
+@pytest.mark.slow
 def test_plot_command(small_run, run_cli):
     folder, _ = small_run
     proc = run_cli("plot", "small.h5", "-o", "figure.png", cwd=folder)
     assert proc.returncode == 0 and (folder / "figure.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_compare_exits_1_on_disagreement(small_run, run_cli, tmp_path):
     folder, _ = small_run
     tampered = tmp_path / "tampered.h5"
@@ -92,6 +97,7 @@ def test_compare_exits_1_on_disagreement(small_run, run_cli, tmp_path):
     assert "velocity_z" in proc.stdout and "DISAGREE" in proc.stdout
 
 
+@pytest.mark.slow
 def test_same_seed_same_file_contents(small_run, run_cli, tmp_path):
     folder, _ = small_run
     proc = run_cli("run", *SMALL, "-q", "--workers", "2", "--no-figure", "-o", "again.h5",
@@ -104,13 +110,14 @@ def test_same_seed_same_file_contents(small_run, run_cli, tmp_path):
 
 
 @pytest.mark.parametrize("make, message", [
-    (lambda p: None, "no such file"),
-    (lambda p: p.write_text("just text\n"), "not an HDF5 file"),
-    (lambda p: p.write_bytes(b""), "not an HDF5 file"),
+    pytest.param(lambda p: None, "no such file", marks=pytest.mark.slow),
+    pytest.param(lambda p: p.write_text("just text\n"), "not an HDF5 file", marks=pytest.mark.slow),
+    pytest.param(lambda p: p.write_bytes(b""), "not an HDF5 file", marks=pytest.mark.slow),
     (lambda p: h5py.File(p, "w").create_dataset("data", data=[1, 2, 3]).file.close(),
      "not an mcspot result file"),
 ])
-@pytest.mark.parametrize("command", ["info", "compare", "plot"])
+@pytest.mark.parametrize("command", ["info", pytest.param("compare", marks=pytest.mark.slow),
+                                     pytest.param("plot", marks=pytest.mark.slow)])
 def test_bad_result_files(tmp_path, run_cli, make, message, command):
     path = tmp_path / "bad.h5"
     make(path)
@@ -119,6 +126,7 @@ def test_bad_result_files(tmp_path, run_cli, make, message, command):
     assert message in proc.stderr and "Traceback" not in proc.stderr
 
 
+@pytest.mark.slow
 def test_truncated_result_file(small_run, run_cli, tmp_path):
     folder, _ = small_run
     data = (folder / "small.h5").read_bytes()
@@ -130,12 +138,14 @@ def test_truncated_result_file(small_run, run_cli, tmp_path):
         assert "truncated or damaged" in proc.stderr or "damaged or incomplete" in proc.stderr
 
 
+@pytest.mark.slow
 def test_unwritable_output_folder(run_cli, tmp_path):
     proc = run_cli("run", *SMALL, "-q", "-o", str(tmp_path / "no" / "such" / "dir.h5"))
     assert proc.returncode == 2
     assert "does not exist" in proc.stderr and "Traceback" not in proc.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_interrupted_run_keeps_finished_realizations(tmp_path, sig):
     args = [a for a in SMALL if a not in ("6",)]

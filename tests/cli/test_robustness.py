@@ -9,6 +9,8 @@ import sys
 import h5py
 import pytest
 
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def good(tmp_path_factory, run_cli, small_args):

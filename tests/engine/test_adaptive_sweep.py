@@ -1,14 +1,14 @@
-from helpers import pooled_ensemble
 """Adaptive stopping (--target-sem) and parameter sweeps (--sweep, lists in run files)."""
 import json
 
 import numpy as np
+import pytest
 
 from mcspot.engine.adaptive import MIN_REALIZATIONS, Target
 from mcspot.engine.ensemble import run_ensemble
 from mcspot.geometries import make_geometry
 from mcspot.io.results import read_result
-from helpers import pooled_run
+from helpers import pooled_ensemble, pooled_run
 
 
 def test_adaptive_run_stops_at_the_first_realization_below_target(small_cfg, tmp_path,
@@ -32,6 +32,7 @@ def test_adaptive_run_stops_at_the_first_realization_below_target(small_cfg, tmp
                       1 / (precision ** 2 * float(saved.run["wall_seconds"])), rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_target_on_the_command_line(run_cli, small_args, tmp_path):
     base = [*small_args, "-q", "--workers", "2", "--realizations", "12"]
     proc = run_cli("run", *base, "--target-sem", "velocity_z=0.001", "-o", "cap.h5",
@@ -49,6 +50,7 @@ def test_target_on_the_command_line(run_cli, small_args, tmp_path):
         assert "Traceback" not in proc.stderr and not (tmp_path / "bad.h5").exists()
 
 
+@pytest.mark.slow
 def test_sweep_writes_one_file_per_point_with_an_index(run_cli, small_args, tmp_path,
                                                        same_ensemble):
     sweep = tmp_path / "steps.toml"

@@ -27,6 +27,7 @@ def assert_same(a, b):
     assert a.per_realization_steps == b.per_realization_steps
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_process_pool_bits(small_cfg, dask_executor):
     assert dask_executor.workers == 2 and dask_executor.cluster is not None
     serial = run_ensemble(small_cfg, SerialExecutor())
@@ -38,6 +39,7 @@ def test_dask_local_cluster_gives_the_process_pool_bits(small_cfg, dask_executor
     assert on_dask.keys == [(11, k) for k in range(8)]
 
 
+@pytest.mark.slow
 def test_one_executor_serves_several_configurations(small_cfg, dask_executor):
     """A sweep runs its points one after another on the same executor."""
     other = small_cfg.replace(spot={"step": 3.0}, run={"realizations": 4})
@@ -46,6 +48,7 @@ def test_one_executor_serves_several_configurations(small_cfg, dask_executor):
                     run_ensemble(cfg, SerialExecutor()))
 
 
+@pytest.mark.slow
 def test_dask_workers_are_pinned_to_one_thread(dask_executor):
     assert set(dask_executor.client.nthreads().values()) == {1}
     env = dask_executor.client.run(lambda: os.environ.get("NUMBA_NUM_THREADS"))
@@ -53,7 +56,7 @@ def test_dask_workers_are_pinned_to_one_thread(dask_executor):
 
 
 @pytest.mark.parametrize("fault", ["raise", "exit"])
-@pytest.mark.parametrize("kind", ["processes", "dask"])
+@pytest.mark.parametrize("kind", ["processes", pytest.param("dask", marks=pytest.mark.slow)])
 def test_failed_realization_is_reported_and_the_rest_kept(small_cfg, monkeypatch, kind, fault):
     """Realization 5 fails every time (an exception, or its process dies): the run ends with
     its index and seed, holding realizations 0-4, bit for bit those of a 5-realization run."""
@@ -103,6 +106,7 @@ def test_killed_pool_worker_is_replaced_and_the_run_unchanged(small_cfg):
     assert_same(disturbed, pooled_ensemble(cfg, workers=1))
 
 
+@pytest.mark.slow
 def test_command_line_on_an_existing_dask_scheduler(dask_executor, run_cli, small_args,
                                                     tmp_path, same_ensemble):
     from mcspot.io.results import read_result
@@ -116,6 +120,7 @@ def test_command_line_on_an_existing_dask_scheduler(dask_executor, run_cli, smal
     same_ensemble(read_result(tmp_path / "dask.h5"), read_result(tmp_path / "pool.h5"))
 
 
+@pytest.mark.slow
 def test_unreachable_scheduler_is_a_clear_error(run_cli, small_args, tmp_path):
     env = {**os.environ, "DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "2s"}
     proc = run_cli("run", *small_args, "-q", "--realizations", "2", "--executor", "dask",
@@ -125,6 +130,7 @@ def test_unreachable_scheduler_is_a_clear_error(run_cli, small_args, tmp_path):
     assert "after 2 s" in proc.stderr and not (tmp_path / "x.h5").exists()
 
 
+@pytest.mark.slow
 def test_killed_dask_worker_is_restarted_and_the_run_unchanged(small_cfg):
     cfg = small_cfg.replace(run={"realizations": 24, "spots": 20000})
     killed = []

@@ -7,6 +7,8 @@ import pytest
 
 from mcspot.io.results import read_result
 
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def halves(tmp_path_factory, run_cli, small_args):

@@ -25,6 +25,7 @@ def _wait_for_progress(proc, total):
     assert proc.poll() is None, seen
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig, workers", [(signal.SIGTERM, "2"), (signal.SIGINT, "1")])
 def test_signalled_run_resumes_to_the_uninterrupted_bits(tmp_path, small_args, run_cli,
                                                          same_ensemble, sig, workers):
@@ -51,6 +52,7 @@ def test_signalled_run_resumes_to_the_uninterrupted_bits(tmp_path, small_args, r
     same_ensemble(a, b)
 
 
+@pytest.mark.slow
 def test_killed_run_leaves_a_checkpoint_that_resumes(tmp_path, small_args, run_cli,
                                                      same_ensemble):
     """SIGKILL gives the program no chance to save: what is on disk is the last checkpoint
@@ -72,6 +74,7 @@ def test_killed_run_leaves_a_checkpoint_that_resumes(tmp_path, small_args, run_c
     same_ensemble(read_result(tmp_path / "part.h5"), read_result(tmp_path / "whole.h5"))
 
 
+@pytest.mark.slow
 def test_existing_result_is_kept_unless_overwrite(tmp_path, small_args, run_cli):
     args = [*small_args, "--realizations", "3", "--workers", "1", "-o", "out.h5"]
     assert run_cli("run", *args, cwd=tmp_path).returncode == 0
@@ -85,6 +88,7 @@ def test_existing_result_is_kept_unless_overwrite(tmp_path, small_args, run_cli)
     assert read_result(tmp_path / "out.h5").attrs["seed"] == 4
 
 
+@pytest.mark.slow
 def test_resume_refuses_other_settings_and_other_files(tmp_path, small_args, run_cli):
     assert run_cli("run", *small_args, "--realizations", "3", "--workers", "1", "-o", "a.h5",
                    cwd=tmp_path).returncode == 0
@@ -107,6 +111,7 @@ def test_complete_run_extends_to_more_realizations(small_cfg, tmp_path, same_ens
     same_ensemble(read_result(tmp_path / "grow.h5"), read_result(tmp_path / "once.h5"))
 
 
+@pytest.mark.slow
 def test_failed_realization_on_the_command_line(tmp_path, small_args, run_cli, same_ensemble):
     """Realization 4 kills its worker every time: exit 3 naming it, realizations 0-3 kept,
     and once the cause is gone --resume finishes the run to the undisturbed bits."""

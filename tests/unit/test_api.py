@@ -140,6 +140,7 @@ def test_the_readme_shows_the_script_verbatim(repo):
     assert len(script.strip().splitlines()) <= 20
 
 
+@pytest.mark.slow
 def test_the_scripting_example_over_a_sweep_folder(run_cli, repo, tmp_path):
     folder, png = tmp_path / "couette-L", tmp_path / "decay.png"
     made = run_cli("run", os.path.join(repo, "runs", "couette.toml"), "-o", str(folder),
@@ -167,6 +168,7 @@ def test_the_scripting_example_over_a_sweep_folder(run_cli, repo, tmp_path):
     assert rows[0][1] != rows[1][1]
 
 
+@pytest.mark.slow
 def test_open_sweep_leaves_out_points_not_complete(run_cli, repo, tmp_path):
     import json
     folder = tmp_path / "sweep"
@@ -185,6 +187,7 @@ def test_open_sweep_leaves_out_points_not_complete(run_cli, repo, tmp_path):
         mcspot.open_sweep(tmp_path)
 
 
+@pytest.mark.slow
 def test_import_mcspot_does_not_import_xarray(repo):
     code = "import sys, mcspot; print('xarray' in sys.modules, callable(mcspot.run))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

@@ -63,19 +63,3 @@ def test_bad_run_files(tmp_path):
     not_table.write_text("spot = 3\n")
     with pytest.raises(config.ConfigError, match=r"must be a \[spot\] table"):
         config.load(not_table)
-
-
-@pytest.mark.parametrize("args", [
-    ["run", "--set", "spot.step=-1"],
-    ["run", "--set", "geometry.orifice_width=80"],
-    ["run", "--realizations", "0"],
-    ["run", "--set", "bogus.key=1"],
-    ["run", "no_such_run_file.toml"],
-])
-def test_cli_bad_config_exits_2_with_one_line(args, tmp_path, run_cli):
-    proc = run_cli(*args, cwd=tmp_path)
-    assert proc.returncode == 2
-    assert "Traceback" not in proc.stderr
-    lines = [line for line in proc.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("mcspot: error:")
-    assert not list(tmp_path.iterdir())  # nothing written

@@ -1,32 +1,13 @@
-"""The linear split-bottom cell: seed Eq. 5 (ρ ∝ exp(2z/L) in the centre plane) from the
-Monte Carlo, for two spot sizes, and the fields against the zero-flux continuum."""
+"""The linear split-bottom cell: the continuum against the exact zero-flux solution, bad
+input, the run file, and the 3D kernel against its plain-NumPy reference."""
 import math
 
 import numpy as np
 import pytest
 
 from mcspot import config
-from mcspot.analysis.compare import compare
-from mcspot.io.results import read_result
 from mcspot.geometries.linear_split_bottom import LinearSplitBottom
-from helpers import pooled_run
-
-BASE = ["geometry.kind=linear_split_bottom", "geometry.width=30", "grid.spacing=1",
-        "walk.substeps=16", "linear.steps=100", "linear.burn_in=10", "run.spots=1000",
-        "run.realizations=8", "run.workers=1"]
-
-
-@pytest.mark.parametrize("step, height", [(3.0, 24.0), (5.0, 30.0)])
-def test_centre_plane_slope_is_two_over_L(tmp_path, step, height):
-    cfg = config.load(assignments=BASE + [f"spot.step={step}", f"geometry.height={height}"])
-    path = tmp_path / "linear.h5"
-    pooled_run(cfg, path)
-    c = compare(read_result(path))
-    a = c.analysis
-    assert len(a["slope_range"]) == 2 and a["slope_range"][1] - a["slope_range"][0] >= 2 * step
-    assert abs(a["slope"] - 2 / step) < 4 * a["slope_sem"], a
-    assert a["slope_sem"] < 0.02 * (2 / step)                 # the test has power
-    assert c.agree, c
+from helpers import LINEAR_CELL_BASE as BASE
 
 
 def test_continuum_is_the_zero_flux_solution():
@@ -100,18 +81,3 @@ def test_numpy_reference_agrees_with_kernel():
         ok = se > 0
         z = (a[name].mean - b[name].mean)[ok] / se[ok]
         assert np.all(2 * sps.t.sf(np.abs(z), df=14) * ok.sum() > 1e-3), (name, np.abs(z).max())
-
-
-def test_compare_reports_an_unfitted_slope(run_cli, tmp_path):
-    """A run too short to measure the centre-plane profile: compare says the slope was not
-    fitted, instead of failing."""
-    out = tmp_path / "tiny.h5"
-    args = ["run", "--no-figure", "--quiet", "-o", str(out)]
-    for a in BASE[:-3] + ["spot.step=3", "geometry.height=24", "run.spots=3",
-                          "run.realizations=2", "linear.steps=5"]:
-        args += ["--set", a]
-    run = run_cli(*args)
-    assert run.returncode == 0, run.stderr
-    proc = run_cli("compare", str(out))
-    assert proc.returncode in (0, 1) and "Traceback" not in proc.stderr, proc.stderr
-    assert "not fitted" in proc.stdout, proc.stdout

@@ -1,28 +1,17 @@
 """Grain tracers in the 3D linear split-bottom cell: the displaced grain volume of one part
 on a lattice of tracers (uniform and Gaussian w), the cell-list kernel against brute force
-(periodic y, reflections), tracers passive, the tracer velocity field against the smoothed
-continuum with a power check, determinism and the H5MD layout, bad settings."""
+(periodic y, reflections), tracers passive, bad settings, the run file."""
 import math
 
-import h5py
 import numpy as np
 import pytest
 from scipy.integrate import quad
 
 from mcspot import config, kernels
-from mcspot.engine.realization import realization_seed, run_realization
+from mcspot.engine.realization import realization_seed
 from mcspot.geometries import make_geometry
-from mcspot.io.results import read_result
-from helpers import pooled_run
 from mcspot.physics.tracers import Influence, box_cells_3d, fresh_anchor, initial_positions_box3d
-
-LINEAR = ["geometry.kind=linear_split_bottom", "geometry.width=30", "geometry.height=24",
-          "grid.spacing=1", "walk.substeps=16", "linear.burn_in=10", "linear.steps=100",
-          "tracers.initial=random", "linear.tracer_length=10", "run.workers=1", "run.seed=5"]
-
-
-def _cfg(*extra):
-    return config.load(assignments=LINEAR + list(extra))
+from helpers import linear_tracer_cfg as _cfg
 
 
 def _reflect(v, lo, hi):
@@ -149,66 +138,6 @@ def test_tracers_are_passive_and_stay_inside():
     assert b.tracers.updates > 0 and len(b.tracers.exit_step) == 500
 
 
-def _signed_mean(fields, name, rows, sign):
-    return float((fields[name] * sign)[rows].mean())
-
-
-def test_tracer_velocity_is_the_smoothed_bare_velocity():
-    """Per realization, over the bins at least L + R_s below the surface
-    (``comparison_mask``): u_y odd in x, so averaged with sign(x). The tracer u_y over the
-    bare u_y (same realization: it cancels the amplitude that the continuum leaves open and
-    most of the noise) agrees with the ratio of the smoothed to the bare continuum to 4
-    standard errors over 16 realizations (z = −0.76), and is more than 4 of them from the
-    ratio without smoothing (power; z = 6.4). Tracer u_x (with sign(x)) and u_z are zero to
-    4 standard errors (z = −1.3, +1.1), each 4 standard errors below 15 % of the tracer u_y
-    (power)."""
-    cfg = _cfg("tracers.packing_fraction=0.3", "run.spots=120", "compare.min_visits=0")
-    g = make_geometry(cfg)
-    n = 16
-    reals = [run_realization(cfg, k) for k in range(n)]
-    tracer_rows = g.comparison_mask(cfg.compare, "tracer_velocity_y")
-    bare_rows = g.comparison_mask(cfg.compare, "velocity_y")
-    sign = np.sign(g.grid.x)[:, None] * np.ones(g.grid.shape)
-    continuum, _ = g.continuum()
-    ratio = np.array([_signed_mean(r.fields, "tracer_velocity_y", tracer_rows, sign)
-                      / _signed_mean(r.fields, "velocity_y", bare_rows, sign) for r in reals])
-    bare = _signed_mean(continuum, "velocity_y", bare_rows, sign)
-    smoothed = _signed_mean(continuum, "tracer_velocity_y", tracer_rows, sign) / bare
-    unsmoothed = _signed_mean(continuum, "velocity_y", tracer_rows, sign) / bare
-    mean, sem = ratio.mean(), ratio.std(ddof=1) / np.sqrt(n)
-    assert abs(mean - smoothed) < 4 * sem, (mean, sem, smoothed)
-    assert abs(mean - unsmoothed) > 4 * sem, (mean, sem, unsmoothed)
-    uy = np.mean([_signed_mean(r.fields, "tracer_velocity_y", tracer_rows, sign) for r in reals])
-    for name, weight in (("tracer_velocity_x", sign), ("tracer_velocity_z", np.ones_like(sign))):
-        v = np.array([_signed_mean(r.fields, name, tracer_rows, weight) for r in reals])
-        z = v.mean() / (v.std(ddof=1) / np.sqrt(n))
-        assert abs(z) < 4, (name, v.mean(), z)
-        assert 4 * v.std(ddof=1) / np.sqrt(n) < 0.15 * abs(uy), (name, v.std(ddof=1), uy)
-
-
-
-def test_linear_tracers_same_for_one_and_two_workers(tmp_path, same_ensemble):
-    """Same seed, same trajectories and fields, bitwise, for 1 and 2 workers; the H5MD
-    layout has three components and a periodic y."""
-    cfg = _cfg("tracers.count=400", "run.spots=20", "run.realizations=4", "linear.steps=20",
-               "tracers.sample_interval=5", "tracers.initial=lattice")
-    pooled_run(cfg, tmp_path / "one.h5", workers=1)
-    pooled_run(cfg, tmp_path / "two.h5", workers=2)
-    a, b = read_result(tmp_path / "one.h5"), read_result(tmp_path / "two.h5")
-    same_ensemble(a, b)
-    assert np.array_equal(a.tracers["samples"], b.tracers["samples"])
-    again = make_geometry(cfg).walk(np.random.default_rng(realization_seed(5, 0)), 20)
-    assert np.array_equal(again.tracers.samples, a.tracers["samples"])
-    with h5py.File(tmp_path / "one.h5") as f:
-        pos = f["particles/tracers/position"]
-        assert pos["value"].shape == (20 // 5 + 1, 400, 3)
-        box = f["particles/tracers/box"]
-        assert list(box["edges"]) == [30.0, 10.0, 24.0] and box.attrs["dimension"] == 3
-        assert [v.decode() for v in box.attrs["boundary"]] == ["none", "periodic", "none"]
-        for c in "xyz":
-            assert set(f[f"fields/tracer_velocity_{c}"]) >= {"mean", "sem", "count"}
-
-
 @pytest.mark.parametrize("setting, words", [
     ("spot.free_volume=0.6", "[spot] free_volume = 0.6: must be a free volume V_s in (0, "
      "0.5236] d^3 (at most one grain, pi d^3/6)"),
@@ -224,14 +153,6 @@ def test_bad_linear_tracer_settings(setting, words):
     with pytest.raises(config.ConfigError) as err:
         _cfg(setting, *extra)
     assert words in str(err.value), str(err.value)
-
-
-def test_bad_linear_tracer_setting_exits_2(run_cli, tmp_path):
-    proc = run_cli("run", "--set", "geometry.kind=linear_split_bottom", "--set",
-                   "spot.free_volume=0.7", "-o", str(tmp_path / "x.h5"))
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "[spot] free_volume = 0.7: must be a free volume" in lines[0]
 
 
 def test_run_file_loads_and_few_tracers_per_bin_warn(repo):

@@ -36,6 +36,7 @@ def test_band_is_a_torque_minimum():
         assert torque(b.z, b.r + eps * bump, 0.5) > base
 
 
+@pytest.mark.slow
 def test_scaling_and_limits():
     assert band_center(2.0, 0.8) == pytest.approx(2 * band_center(1.0, 0.4), rel=1e-9)
     h_max = max_open_height(1.0)

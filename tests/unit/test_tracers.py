@@ -1,23 +1,15 @@
-"""Grain tracers: influence normalisation, neighbour search, boundaries, the tracer velocity
-field against the smoothed bare field, determinism, output layout and bad input."""
-import json
-
-import h5py
+"""Grain tracers: influence normalisation, neighbour search against brute force, boundaries
+and discharge, the walk with tracers against its plain-NumPy reference, no tracers by
+default."""
 import numpy as np
 import pytest
 
 from mcspot import config, kernels
-from mcspot.analysis.compare import compare, compare_field
 from mcspot.geometries import make_geometry
-from mcspot.io.results import read_result
-from mcspot.engine.merge import merge_files
 from mcspot.physics.reference import move_tracers as numpy_move_tracers
 from mcspot.physics.reference import walk_box_tracers as numpy_walk_box_tracers
-from helpers import pooled_run
 from mcspot.physics.tracers import Influence, fresh_bin_anchor, initial_positions, sorted_cells
-
-SILO = ["geometry.width=30", "geometry.height=36", "geometry.orifice_width=4", "spot.step=2",
-        "grid.spacing=2", "run.workers=1", "run.seed=5"]
+from helpers import SILO_TRACERS as SILO
 
 
 def _lattice_state(h, width=40.0, height=40.0, radius=2.5):
@@ -75,7 +67,6 @@ def test_step_moves_exactly_the_tracers_within_the_radius(kind):
     # between numba and NumPy by an ulp or so of w (~1e-2), times |ΔR| (~10), per step
     tol = 0.0 if kind == "uniform" else 300 * 10 * 1e-2 * 4e-16
     assert np.max(np.abs(tx - ref_x)) <= tol and np.max(np.abs(tz - ref_z)) <= tol
-
 
 
 def test_tracers_out_of_their_slots_still_move_exactly():
@@ -196,65 +187,6 @@ def test_tracers_conserved_and_inside_walls(initial):
     assert np.all(np.abs(last[:, 0]) < 2 + 2.5 + 6) and np.all(last[:, 1] < 10)
 
 
-@pytest.mark.parametrize("kind", ["uniform", "gaussian"])
-def test_tracer_velocity_agrees_with_smoothed_bare_field(tmp_path, kind):
-    """The tracer velocity field is the bare (midpoint) velocity field convolved with the
-    normalised influence function, computed on the continuum side with scipy. Random
-    starts make every bin's tracers a uniform sample of it."""
-    cfg = config.load(assignments=SILO + ["tracers.count=1100", "tracers.initial=random",
-                                          "spot.free_volume=0.002",
-                                          "run.spots=4000", "run.realizations=24",
-                                          f"spot.influence={kind}", "compare.min_visits=500"])
-    pooled_run(cfg, tmp_path / "t.h5", workers=2)
-    result = read_result(tmp_path / "t.h5")
-    c = {f.name: f for f in compare(result).fields}
-    for name in ("tracer_velocity_x", "tracer_velocity_z"):
-        assert c[name].dof > 100, name
-        assert c[name].agree, (name, c[name])
-    # and the test can tell: the same tracer field against the unsmoothed continuum fails
-    mask = make_geometry(cfg).comparison_mask(cfg.compare) & (result.visits >= 500)
-    f = result.fields["tracer_velocity_z"]
-    bare = compare_field("unsmoothed", f.mean, f.sem, 24, result.continuum["velocity_z"],
-                         mask, 1e-4, result.nuisance_response["velocity_z"])
-    assert not bare.agree and bare.chi2 > 2 * bare.dof
-
-
-def test_same_trajectories_for_one_and_two_workers(tmp_path, same_ensemble):
-    cfg = config.load(assignments=SILO + ["tracers.count=500", "run.spots=1000",
-                                          "run.realizations=4", "tracers.sample_interval=20"])
-    pooled_run(cfg, tmp_path / "one.h5", workers=1)
-    pooled_run(cfg, tmp_path / "two.h5", workers=2)
-    a, b = read_result(tmp_path / "one.h5"), read_result(tmp_path / "two.h5")
-    same_ensemble(a, b)
-    assert np.array_equal(a.tracers["samples"], b.tracers["samples"], equal_nan=True)
-    assert np.array_equal(a.tracers["exit_step"], b.tracers["exit_step"])
-
-
-def test_h5md_layout_and_resume(tmp_path, same_ensemble):
-    cfg = config.load(assignments=SILO + ["tracers.count=500", "run.spots=1000",
-                                          "run.realizations=4", "tracers.sample_interval=20"])
-    pooled_run(cfg, tmp_path / "full.h5")
-    with h5py.File(tmp_path / "full.h5") as f:
-        assert list(f["h5md"].attrs["version"]) == [1, 1]
-        assert f["h5md/creator"].attrs["name"] == "mcspot"
-        pos = f["particles/tracers/position"]
-        assert pos["value"].shape == (1000 // 20 + 1, 500, 2)
-        assert list(pos["step"][:3]) == [0, 20, 40]
-        assert pos["time"].shape == pos["step"].shape
-        assert list(f["particles/tracers/id"][:3]) == [0, 1, 2]
-        assert "b_p" in f["observables/tracer_dispersion"].attrs
-        for name in ("tracer_velocity_x", "tracer_velocity_z"):
-            assert set(f[f"fields/{name}"]) >= {"mean", "sem", "count"}
-    half = cfg.replace(run={"realizations": 2})
-    pooled_run(half, tmp_path / "part.h5")
-    pooled_run(cfg, tmp_path / "part.h5", resume=True)
-    a, b = read_result(tmp_path / "full.h5"), read_result(tmp_path / "part.h5")
-    same_ensemble(a, b)
-    assert np.array_equal(a.tracers["samples"], b.tracers["samples"], equal_nan=True)
-    assert len(a.run["b_p_by_realization"]) == 4
-    assert np.array_equal(a.run["b_p_by_realization"], b.run["b_p_by_realization"])
-
-
 def test_no_tracers_by_default_and_same_walk():
     """Without tracers nothing changes: no tracer fields, and the walk is the plain one."""
     cfg = config.load(assignments=SILO + ["run.spots=300"])
@@ -269,84 +201,3 @@ def test_no_tracers_by_default_and_same_walk():
                                geometry.orifice_hi, field, fx0, fz0, fhx, fhz, g.x_lo, g.z_lo,
                                g.hx, g.hz, plain, geometry.max_steps)
     assert np.array_equal(sums.flux_z, plain[..., 2]) and sums.tracers is None
-
-
-@pytest.mark.parametrize("setting, words", [
-    ("spot.radius=0.3", "[spot] radius = 0.3: must be a spot radius R_s >= 0.5"),
-    ("spot.free_volume=1.0", "[spot] free_volume = 1.0: must be a free area V_s in (0, 0.7854]"),
-    ("tracers.count=100000", "[tracers] count = 100000: 100000 tracer grains do not fit"),
-    ("tracers.packing_fraction=0.95", "[tracers] packing_fraction = 0.95:"),
-    ("spot.influence=cone", "[spot] influence = 'cone': must be one of 'uniform', 'gaussian'"),
-    ("tracers.initial=hex", "[tracers] initial = 'hex': must be one of 'lattice', 'random'"),
-    ("tracers.count=5000 tracers.sample_interval=1", "[tracers] sample_interval = 1: 1000002 "
-     "samples of 5000 tracers take 74.5 GiB, more than 2 GiB; sample less often"),
-    ("tracers.count=5 tracers.packing_fraction=0.5", "give one of them, the other 0"),
-])
-def test_bad_tracer_settings_exit_2(run_cli, tmp_path, setting, words):
-    sets = [a for s in setting.split() for a in ("--set", s)]
-    proc = run_cli("run", *sets, "-o", str(tmp_path / "x.h5"))
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and words in lines[0], proc.stderr
-    assert "Traceback" not in proc.stderr
-
-
-def test_cli_run_with_tracers_prints_diffusion_and_draws(run_cli, tmp_path):
-    proc = run_cli("run", *[a for s in SILO for a in ("--set", s)], "--set", "run.spots=1500",
-                   "--set", "tracers.packing_fraction=0.7", "--set", "tracers.sample_interval=30",
-                   "--realizations", "2", "-q", "-o", "t.h5", cwd=tmp_path)
-    assert proc.returncode == 0, proc.stderr
-    line = next(s for s in proc.stdout.splitlines() if s.startswith("tracers, all realizations"))
-    b_p = float(line.split("b_p = ")[1].split()[0])
-    assert 0 < b_p < 1 and "Peclet number d/b_p" in line
-    for name in ("t.png", "t-layers.png", "t-trajectories.png"):
-        assert (tmp_path / name).stat().st_size > 10_000
-    info = run_cli("info", "t.h5", cwd=tmp_path)
-    assert info.returncode == 0 and "Peclet number" in info.stdout
-    info = json.loads(run_cli("info", "t.h5", "--json", cwd=tmp_path).stdout)["tracers"]
-    assert info["b_p"] == b_p or abs(info["b_p"] / b_p - 1) < 1e-3
-    assert info["tracers"] == round(0.7 * 30 * 36 / (np.pi / 4)) and info["samples"] == 51
-    # b_p and its error come from the spread of the realizations' own fits
-    assert "mean and s.e. over 2 realizations" in line and info["b_p_realizations"] == 2
-    each = read_result(tmp_path / "t.h5").run["b_p_by_realization"]
-    assert len(each) == 2 and np.isclose(info["b_p"], each.mean(), rtol=1e-12)
-    assert np.isclose(info["b_p_sem"], each.std(ddof=1) / np.sqrt(2), rtol=1e-12)
-    assert np.isclose(info["peclet_number_sem"], info["b_p_sem"] / info["b_p"] ** 2)
-
-
-def test_random_starts_say_b_p_is_not_measured(run_cli, tmp_path):
-    proc = run_cli("run", *[a for s in SILO for a in ("--set", s)], "--set", "run.spots=300",
-                   "--set", "tracers.count=400", "--set", "tracers.initial=random",
-                   "--realizations", "2", "-q", "--no-figure", "-o", "t.h5", cwd=tmp_path)
-    assert proc.returncode == 0, proc.stderr
-    assert "b_p not measured (it needs lattice starts" in proc.stdout
-
-
-def test_merge_keeps_the_first_files_trajectories(tmp_path):
-    cfg = config.load(assignments=SILO + ["tracers.count=300", "run.spots=600",
-                                          "run.realizations=2", "tracers.sample_interval=60"])
-    pooled_run(cfg, tmp_path / "a.h5")
-    pooled_run(cfg.replace(run={"seed": 6}), tmp_path / "b.h5")
-    merge_files([tmp_path / "a.h5", tmp_path / "b.h5"], tmp_path / "ab.h5")
-    a, ab = read_result(tmp_path / "a.h5"), read_result(tmp_path / "ab.h5")
-    assert int(ab.attrs["realizations"]) == 4 and ab.run["tracers"] == 4 * 300
-    assert len(ab.run["b_p_by_realization"]) == 4
-    assert np.array_equal(a.tracers["samples"], ab.tracers["samples"], equal_nan=True)
-
-
-def test_diffusion_length_near_the_one_hit_estimate():
-    """b_p against its estimate: a tracer hit by a step moves by −w ΔR, so per hit
-    Var δx = w² L² and the mean fall is w L, and b_p = Var / (2 fall) = w L / 2 (uniform w).
-    Walls (which bound δx) and the converging flow are left out of the estimate, so the
-    band is a modelling one, 25 %; b_p is the mean over 8 realizations of the first
-    sixth of the drainage, measured (32 realizations) 6 % above the estimate, and its
-    standard error from their spread is small enough for the band to mean something."""
-    cfg = config.load(assignments=["tracers.packing_fraction=0.8", "run.spots=3000",
-                                   "tracers.sample_interval=30"])
-    g = make_geometry(cfg)
-    each = [g.realization_scalars(g.walk(np.random.default_rng(k), 3000))["b_p"]
-            for k in range(8)]
-    mean, sem = np.mean(each), np.std(each, ddof=1) / np.sqrt(len(each))
-    estimate = g.tracers.influence.peak * g.step / 2
-    assert sem < 0.05 * mean
-    assert abs(mean / estimate - 1) < 0.25, (mean, sem, estimate)
