@@ -25,8 +25,8 @@ def register(cls=None, *, default: bool = False):
 
 
 def kinds() -> tuple[str, ...]:
-    """The registered kinds, in registration order."""
-    return tuple(_GEOMETRIES)
+    """The registered kinds: the default first, then the others in registration order."""
+    return tuple(sorted(_GEOMETRIES, key=lambda kind: kind not in _DEFAULT))
 
 
 def default_kind() -> str:
