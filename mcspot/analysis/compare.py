@@ -13,9 +13,12 @@ of freedom for R realizations, and z = Φ⁻¹(F_t(t)). Then
 The continuum limit does not resolve the layers a few steps thick at sources and walls;
 away from them the discrete walk shows up only through one constant of the outer solution:
 the silo's source offset δ (in steps), the Couette cell's outer amplitude (docs/physics.md
-§5). That nuisance parameter is fitted by weighted least squares on the linear response of
-each field to it, stored with the continuum, reported with its standard error, and costs one
-degree of freedom.
+§5). It is one constant of the run: fitted once, by weighted least squares over the bins of
+every field on the fields' linear responses to it (stored with the continuum), reported
+with its standard error, and every field is tested with that one value. The fit costs one
+degree of freedom in all, shared among the fields in proportion to their part of its
+information. Each field's own fit is reported beside it as a diagnostic: fields whose own
+fits differ by many standard errors are a sign of something else than that one constant.
 
 A field disagrees when either p-value falls below significance / (2 × number of fields), so
 that the chance of a false "disagree" for the whole file is at most the significance.
@@ -40,8 +43,8 @@ class FieldComparison:
     p_value: float
     max_abs_z: float
     max_abs_z_p_value: float
-    nuisance: float
-    nuisance_sem: float
+    nuisance: float         # the field's own fit of the nuisance, a diagnostic (the test
+    nuisance_sem: float     # uses the run's joint one)
     agree: bool
 
 
@@ -55,11 +58,17 @@ class Comparison:
     agree: bool
     analysis: dict
     analysis_lines: Callable[[dict], list[str]] = lambda analysis: []
+    nuisance: float = float("nan")          # the run's one nuisance, fitted over all fields
+    nuisance_sem: float = float("nan")
+    realizations: int = 0
+    enough: bool = True                     # realizations and bins enough to compare
 
     def to_dict(self) -> dict:
         return {"agree": self.agree, "significance": self.significance,
                 "per_test_threshold": self.per_test_threshold, "region": self.region,
-                "nuisance_name": self.nuisance_name,
+                "nuisance_name": self.nuisance_name, "nuisance": self.nuisance,
+                "nuisance_sem": self.nuisance_sem, "realizations": self.realizations,
+                "enough_to_compare": self.enough,
                 "analysis": self.analysis,
                 "fields": {f.name: {k: v for k, v in asdict(f).items() if k != "name"}
                            for f in self.fields}}
@@ -81,27 +90,69 @@ def fit_nuisance(deviation, sem, response):
     return float(np.sum(w * response * deviation)) / information, information ** -0.5
 
 
-def compare_field(name, mean, sem, realizations, continuum, mask, threshold,
-                  response=None) -> FieldComparison:
+@dataclass(frozen=True)
+class _Bins:
+    """One field's compared bins: deviation from the continuum, its sem, the response."""
+    name: str
+    deviation: np.ndarray
+    sem: np.ndarray
+    response: np.ndarray | None
+
+
+def _compared_bins(name, mean, sem, continuum, mask, response) -> _Bins:
     ok = mask & np.isfinite(continuum) & np.isfinite(sem) & (sem > 0)
-    n = int(ok.sum())
+    r = None
+    if response is not None and np.any(response[ok] != 0):
+        r = response[ok]
+    return _Bins(name, mean[ok] - continuum[ok], sem[ok], r)
+
+
+def joint_nuisance(bins: list[_Bins]) -> tuple[float, float, float]:
+    """The one nuisance a of a run, fitted by weighted least squares over the bins of every
+    field that responds to it: (a, its standard error, the information Σ w r²). The fields'
+    errors are correlated (they come from the same spots), which this weighting ignores:
+    the standard error is approximate."""
+    information = sum(float(np.sum(b.response ** 2 / b.sem ** 2)) for b in bins
+                      if b.response is not None)
+    if information <= 0.0:
+        return float("nan"), float("nan"), 0.0
+    weighted = sum(float(np.sum(b.response * b.deviation / b.sem ** 2)) for b in bins
+                   if b.response is not None)
+    return weighted / information, information ** -0.5, information
+
+
+def judge_field(b: _Bins, realizations: int, threshold: float, nuisance: float,
+               information: float) -> FieldComparison:
+    """One field's test, its deviation less ``nuisance`` times its response. The joint fit
+    takes its share of the degrees of freedom from each field in proportion to the field's
+    part of the information (the trace of the fit's hat matrix over its bins)."""
+    n = len(b.deviation)
     nan = float("nan")
     if n < 2:
-        return FieldComparison(name, nan, 0, nan, nan, nan, nan, nan, False)
-    deviation = mean[ok] - continuum[ok]
-    nuisance, nuisance_sem, dof = nan, nan, n
-    if response is not None and np.any(response[ok] != 0):
-        nuisance, nuisance_sem = fit_nuisance(deviation, sem[ok], response[ok])
-        deviation = deviation - nuisance * response[ok]
-        dof = n - 1
-    z = normal_scores(deviation, sem[ok], realizations)
+        return FieldComparison(b.name, nan, 0, nan, nan, nan, nan, nan, False)
+    deviation, dof = b.deviation, float(n)
+    own, own_sem = nan, nan
+    if b.response is not None and np.isfinite(nuisance):
+        own, own_sem = fit_nuisance(b.deviation, b.sem, b.response)
+        deviation = deviation - nuisance * b.response
+        dof -= float(np.sum(b.response ** 2 / b.sem ** 2)) / information
+    z = normal_scores(deviation, b.sem, realizations)
     chi2 = float(np.sum(z * z))
     p = float(stats.chi2.sf(chi2, dof))
     max_z = float(np.max(np.abs(z)))
     # Bonferroni: n × two-sided tail, computed in logs so that it stays accurate when tiny
     p_max = float(min(1.0, np.exp(np.log(2.0 * n) + stats.norm.logsf(max_z))))
-    return FieldComparison(name, chi2, dof, p, max_z, p_max, nuisance, nuisance_sem,
+    return FieldComparison(b.name, chi2, dof, p, max_z, p_max, own, own_sem,
                            p >= threshold and p_max >= threshold)
+
+
+def compare_field(name, mean, sem, realizations, continuum, mask, threshold,
+                  response=None) -> FieldComparison:
+    """One field alone against a continuum, with its own fit of the nuisance (``response``;
+    None: no fit): the test ``compare`` makes of each field, for a field on its own."""
+    b = _compared_bins(name, mean, sem, continuum, mask, response)
+    nuisance, _, information = joint_nuisance([b])
+    return judge_field(b, realizations, threshold, nuisance, information)
 
 
 def compare(result: ResultFile, significance: float | None = None) -> Comparison:
@@ -112,29 +163,47 @@ def compare(result: ResultFile, significance: float | None = None) -> Comparison
     visited = result.visits >= cfg.compare.min_visits
     names = [n for n in result.fields if n in result.continuum]
     threshold = alpha / (2 * len(names))
-    fields = [compare_field(n, result.fields[n].mean, result.fields[n].sem, realizations,
-                            result.continuum[n],
-                            geometry.comparison_mask(cfg.compare, n) & visited, threshold,
-                            result.nuisance_response.get(n)) for n in names]
+    bins = [_compared_bins(n, result.fields[n].mean, result.fields[n].sem, result.continuum[n],
+                           geometry.comparison_mask(cfg.compare, n) & visited,
+                           result.nuisance_response.get(n)) for n in names]
+    nuisance, nuisance_sem, information = joint_nuisance(bins)
+    fields = [judge_field(b, realizations, threshold, nuisance, information) for b in bins]
     region = f"{geometry.comparison_region(cfg.compare)}, at least {cfg.compare.min_visits} visits"
+    enough = realizations >= 2 and all(f.dof > 0 for f in fields)
     return Comparison(fields, alpha, threshold, result.nuisance_name, region,
-                      realizations >= 2 and all(f.agree for f in fields),
+                      enough and all(f.agree for f in fields),
                       geometry.analysis(result.fields, result.continuum),
-                      geometry.analysis_lines)
+                      geometry.analysis_lines, nuisance, nuisance_sem, realizations, enough)
 
 
 def format_comparison(c: Comparison) -> str:
+    if not c.enough:
+        if c.realizations < 2:
+            why = (f"too few realizations to compare ({c.realizations}; standard errors need "
+                   f"at least 2)")
+        else:
+            empty = [f.name for f in c.fields if not f.dof > 0]
+            why = (f"too few bins to compare in {', '.join(empty)} (fewer than 2 bins in "
+                   f"{c.region})")
+        return f"{why}: run longer (--resume)\nverdict: NOT COMPARED"
     width = max([14] + [len(f.name) for f in c.fields])
-    lines = [f"{'field':<{width}} {'chi2':>9} {'dof':>5} {'p_value':>9} {'max|z|':>7} "
-             f"{'p(max|z|)':>9} {c.nuisance_name:>22}  verdict"]
+    own = f"own fit of {c.nuisance_name}" if c.nuisance_name else ""
+    lines = [f"{'field':<{width}} {'chi2':>9} {'dof':>7} {'p_value':>9} {'max|z|':>7} "
+             f"{'p(max|z|)':>9} {own:>30}  verdict"]
     for f in c.fields:
         fitted = "" if np.isnan(f.nuisance) else f"{f.nuisance:+.4f} ± {f.nuisance_sem:.4f}"
-        lines.append(f"{f.name:<{width}} {f.chi2:>9.1f} {f.dof:>5d} {f.p_value:>9.3g} "
-                     f"{f.max_abs_z:>7.2f} {f.max_abs_z_p_value:>9.3g} {fitted:>22}  "
+        lines.append(f"{f.name:<{width}} {f.chi2:>9.1f} {f.dof:>7.1f} {f.p_value:>9.3g} "
+                     f"{f.max_abs_z:>7.2f} {f.max_abs_z_p_value:>9.3g} {fitted:>30}  "
                      f"{'agrees' if f.agree else 'DISAGREES'}")
     lines.append(f"compared: {c.region}")
+    fitted = np.isfinite(c.nuisance)
+    if fitted:
+        lines.append(f"{c.nuisance_name}, one for the run, fitted over all fields: "
+                     f"{c.nuisance:+.4f} ± {c.nuisance_sem:.4f} (each field is tested with it)")
     if c.analysis:
         lines += c.analysis_lines(c.analysis)
-    lines.append(f"verdict: Monte Carlo and continuum {'AGREE' if c.agree else 'DISAGREE'} "
+    outer = (f"the outer solution, up to a {c.nuisance_name} of {c.nuisance:+.4f} ± "
+             f"{c.nuisance_sem:.4f}" if fitted else "the continuum solution")
+    lines.append(f"verdict: Monte Carlo and {outer} {'AGREE' if c.agree else 'DISAGREE'} "
                  f"at significance {c.significance:g} (each test at {c.per_test_threshold:.3g})")
     return "\n".join(lines)

@@ -33,7 +33,10 @@ def test_run_prints_summary_and_verdict(small_run):
     assert "6 realizations x 3000 spots, seed 3" in out
     assert "18000 spots" in out and "spot-steps/s" in out
     assert "wrote small.h5" in out and "wrote small.png" in out
-    assert "verdict: Monte Carlo and continuum AGREE" in out
+    verdict = [line for line in out.splitlines() if line.startswith("verdict:")]
+    assert len(verdict) == 1 and verdict[0].startswith(
+        "verdict: Monte Carlo and the outer solution, up to a source offset (steps) of ")
+    assert " AGREE at significance" in verdict[0]
     assert (folder / "small.png").stat().st_size > 10_000
     assert not [p for p in os.listdir(folder) if ".tmp-" in p]
 
