@@ -202,8 +202,8 @@ def format_comparison(c: Comparison) -> str:
                      f"{c.nuisance:+.4f} ± {c.nuisance_sem:.4f} (each field is tested with it)")
     if c.analysis:
         lines += c.analysis_lines(c.analysis)
-    outer = (f"the outer solution, up to a {c.nuisance_name} of {c.nuisance:+.4f} ± "
-             f"{c.nuisance_sem:.4f}" if fitted else "the continuum solution")
+    outer = (f"the outer solution ({c.nuisance_name} = {c.nuisance:+.4f} ± "
+             f"{c.nuisance_sem:.4f})" if fitted else "the continuum solution")
     lines.append(f"verdict: Monte Carlo and {outer} {'AGREE' if c.agree else 'DISAGREE'} "
                  f"at significance {c.significance:g} (each test at {c.per_test_threshold:.3g})")
     return "\n".join(lines)

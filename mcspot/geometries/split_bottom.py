@@ -54,7 +54,9 @@ from .base import FRICTION_ANGLE, BenchWalk, Geometry, check_backward_fraction
 FIELDS = {
     "spot_density": ("1/d^3", "spots per unit volume, one spot entering per step"),
     "velocity_r": ("d/step", "bare grain velocity, radial, one spot entering per step"),
-    "velocity_z": ("d/step", "bare grain velocity, vertical, one spot entering per step"),
+    "velocity_z": ("d/step", "bare grain velocity, vertical, one spot entering per step; the "
+                   "cell drains (spots enter at the split, leave at the surface), so grains "
+                   "flow down through the band: /analysis drain_velocity"),
     "angular_velocity": ("Omega", "omega = u_theta / (Omega r): the inner ring's rotation plus "
                          "the spot-driven velocity, Omega R_b = its jump across R_b"),
 }
@@ -200,6 +202,17 @@ class SplitBottom(Geometry):
                    cfg.walk.substeps, cfg.walk.max_steps, grid,
                    cfg.compare.exclude_bottom, cfg.compare.exclude_top,
                    cfg.compare.exclude_boundary)
+
+    @classmethod
+    def continuum_cells(cls, cfg, geometry) -> int:
+        """The solver's cells: the bins refined by ``refinement``."""
+        return math.prod(geometry.grid.shape) * geometry.refinement ** 2
+
+    @classmethod
+    def steps_per_spot(cls, cfg) -> float:
+        """The mean first passage through the height, or ``max_steps``."""
+        mean, _ = crossing_steps(cfg.geometry.height, cfg.spot.step, cfg.geometry.vertical_drift)
+        return min(cfg.walk.max_steps, mean)
 
     def describe(self) -> str:
         parts = f", {self.substeps} sub-steps" if self.substeps > 1 else ""
@@ -514,12 +527,28 @@ class SplitBottom(Geometry):
             summary["torque_center"] = float("nan")
         summary["empirical_center"] = self.split_radius * (
             1.0 - (self.height / self.split_radius) ** 2.5)
+        summary["drain_velocity"] = self.drain_velocity(continuum, rows)
         return {**summary, **{k: v.tolist() for k, v in out.items()}}
+
+    def drain_velocity(self, continuum: dict, rows: np.ndarray) -> float:
+        """The downward flow this draining cell has and the seed's cells do not: the
+        continuum u_z in the bin at R_b(z), in units of Ω R_b, the median over the heights
+        ``rows`` (nan without them)."""
+        if not len(rows):
+            return float("nan")
+        z = self.grid.z[rows]
+        ir = np.clip(np.searchsorted(self.grid.r_edges, self.boundary_at(z)) - 1, 0,
+                     self.grid.nr - 1)
+        return float(np.median(continuum["velocity_z"][ir, rows] / self.jump[rows]))
 
     @staticmethod
     def analysis_lines(a: dict) -> list[str]:
+        drain = (f"velocity_z: this cell drains (spots enter at the split and leave at the "
+                 f"surface), so grains flow down through the band at u_z = "
+                 f"{a['drain_velocity']:+.3f} Omega R_b (continuum, at R_b); the seed's cells "
+                 f"have no net vertical flow, and omega is unaffected (docs/physics.md §4d)")
         if not len(a["center"]):
-            return ["shear band: no height with enough measured bins for an erf fit"]
+            return ["shear band: no height with enough measured bins for an erf fit", drain]
         rs, step = a["split_radius"], a["step"]
         shift = (np.array(a["center"]) - rs) / step
         width = np.array(a["width"]) / step
@@ -530,7 +559,7 @@ class SplitBottom(Geometry):
                 f"W = {a['surface_width'] / step:.3f} ± "
                 f"{a['surface_width_sem'] / step:.3f} L; torque minimisation R_c(H)/R_s "
                 f"= {a['torque_center'] / rs:.4f}, 1 - (H/R_s)^(5/2) = "
-                f"{a['empirical_center'] / rs:.4f}"]
+                f"{a['empirical_center'] / rs:.4f}", drain]
 
     def figure(self, result, path) -> list[str]:
         """Cylindrical split-bottom cell (seed Fig. 4): ω(r) at three heights, Monte Carlo with

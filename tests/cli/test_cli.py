@@ -35,7 +35,7 @@ def test_run_prints_summary_and_verdict(small_run):
     assert "wrote small.h5" in out and "wrote small.png" in out
     verdict = [line for line in out.splitlines() if line.startswith("verdict:")]
     assert len(verdict) == 1 and verdict[0].startswith(
-        "verdict: Monte Carlo and the outer solution, up to a source offset (steps) of ")
+        "verdict: Monte Carlo and the outer solution (source offset (steps) = ")
     assert " AGREE at significance" in verdict[0]
     assert (folder / "small.png").stat().st_size > 10_000
     assert not [p for p in os.listdir(folder) if ".tmp-" in p]

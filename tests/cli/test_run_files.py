@@ -4,7 +4,9 @@ figure it says it wrote exists and shows something, and its datasets are pinned.
 The checksums were taken before the package was reorganised into layers (issue "One
 geometry, one place"): the same settings and seed must give the same result file, every
 dataset and every attribute bit for bit, but for the time stamp and the timings. A change
-that alters results on purpose re-takes them and says why in its commit.
+that alters results on purpose re-takes them and says why in its commit. Re-taken since:
+the split-bottom files (velocity_z's description and /analysis drain_velocity, issue
+"Honest fields" item 3; every dataset unchanged), and split_bottom_inner.toml added.
 """
 from __future__ import annotations
 
@@ -27,8 +29,9 @@ PINNED = {
     "couette_tracers.toml": "11dfe7dafeeb8a385b88606f36aa5cd18e7ff54e03a218cdef1042360701a612",
     "linear_split_bottom.toml": "43c85f336ef603ced1707a97e65688710fa09415cb97ef74a074ab30af99812c",
     "linear_tracers.toml": "613c6ed15b607806e2dd788f6009466c3ed543afb3923ae72a1c3a75fc99c22a",
-    "split_bottom.toml": "11c44768b33dcd4c9cd42fd6b028818fe631ae3197466d3a0b1e2e039d436413",
-    "split_bottom_slipline.toml": "4f1ed450b1db56839ce20d179b8de1a7ce17263c5ea54155df354f16dcc22d14",
+    "split_bottom.toml": "5cffc96223adf051e3388e860df302df49132f402ec9afb53b2d14ef32bb1459",
+    "split_bottom_slipline.toml": "edfa70c2546d7b6a38ddabe82ce42026518c3df47c33974a16a1346549649e60",
+    "split_bottom_inner.toml": "aef4b387051b2928b8c797ef5d4efd0f94031c3a6ac569895aece43979ec62e4",
 }
 # attributes that change from run to run
 EXEMPT = {"created", "compute_seconds", "wall_seconds", "figure_of_merit"}
