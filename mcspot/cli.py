@@ -87,6 +87,24 @@ def _parser() -> argparse.ArgumentParser:
     i = sub.add_parser("info", help="describe a result file")
     i.add_argument("result")
     i.add_argument("--json", action="store_true", help="machine-readable output")
+
+    pa = sub.add_parser("paper", help="every result of the seed paper in one command: runs, "
+                        "figures and FOLDER/report.md",
+                        description="Run every item of the seed paper (Couette Figs. 2 and "
+                        "6, the slip-line variants, the linear cell's Eq. 5, the split-bottom "
+                        "Fig. 4 and its summary over filling heights) into FOLDER, draw the "
+                        "figures and write FOLDER/report.md with the seed's statements, the "
+                        "numbers and the verdicts. Complete results in FOLDER are kept, "
+                        "incomplete ones resumed: a stopped paper run continues where it "
+                        "stopped. Exit status: 0 when every run completed, whatever the "
+                        "verdicts (a disagreement is reported, not an error); 2 bad input; "
+                        "3 a realization failed; 130 interrupted.")
+    pa.add_argument("-o", "--output", default="paper", metavar="FOLDER",
+                    help="folder of the results and the report (default: paper)")
+    pa.add_argument("--quick", action="store_true", help="the run files' [smoke] settings "
+                    "(about 1.5 minutes; too few realizations for precise numbers)")
+    pa.add_argument("--workers", type=int, help="worker processes (0: one per core)")
+    pa.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     return p
 
 
@@ -486,8 +504,23 @@ def cmd_info(args) -> int:
     return 0
 
 
+def cmd_paper(args) -> int:
+    from .paper import run_paper
+    notice_progress = _Progress(0, True)
+    previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+    try:
+        with _CompileNotice(notice_progress):
+            state, _ = run_paper(args.output, args.quick, args.workers,
+                                 log=lambda text: print(text, flush=True),
+                                 progress=lambda total, done: _Progress(total, args.quiet,
+                                                                        done))
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    return {"complete": 0, "failed": EXIT_FAILED, "interrupted": EXIT_INTERRUPTED}[state]
+
+
 COMMANDS = {"run": cmd_run, "compare": cmd_compare, "merge": cmd_merge, "bench": cmd_bench,
-            "plot": cmd_plot, "info": cmd_info}
+            "plot": cmd_plot, "info": cmd_info, "paper": cmd_paper}
 
 
 def main(argv=None) -> int:

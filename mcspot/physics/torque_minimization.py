@@ -16,6 +16,7 @@ meets the axis below the surface) takes over.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -85,8 +86,10 @@ def band_center(split_radius: float, fill_height: float) -> float:
     return band(split_radius, fill_height).center
 
 
+@functools.lru_cache(maxsize=256)
 def band(split_radius: float, fill_height: float, points: int = 201) -> Band:
-    """The open band r(z) (z from the surface down to 0) and its surface centre."""
+    """The open band r(z) (z from the surface down to 0) and its surface centre (remembered
+    per arguments: the analysis, the comparison and the figures of a run each ask)."""
     h = fill_height / split_radius
     # the regular solution with R_c = R_s lands at r(0) > R_s: shoot between a small centre
     # (r(0) below R_s, or hitting the axis) and R_s, on the branch that ends at the split
@@ -98,8 +101,8 @@ def band(split_radius: float, fill_height: float, points: int = 201) -> Band:
         raise ValueError(f"fill_height / split_radius = {h:g}: no open band (closed dome)")
     # scan down from R_s for the first centre that undershoots the split
     grid = np.linspace(1.0, 1e-3, 400)
-    values = [miss(c) for c in grid]
-    k = next((i for i, v in enumerate(values) if v < 0), None)
+    # lazily: only the centres down to the first undershoot are shot
+    k = next((i for i, c in enumerate(grid) if miss(c) < 0), None)
     if k is None:
         raise ValueError(f"fill_height / split_radius = {h:g}: no open band (closed dome)")
     c = brentq(miss, grid[k], grid[k - 1], xtol=1e-14)

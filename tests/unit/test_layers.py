@@ -14,7 +14,7 @@ PACKAGE = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
 # top to bottom; a module is in the first layer whose prefix it matches
 LAYERS = [
     ("interface", ("mcspot", "mcspot.__main__", "mcspot.api", "mcspot.cli", "mcspot.bench",
-                   "mcspot._renamed")),
+                   "mcspot.paper", "mcspot._renamed")),
     ("engine, io, analysis", ("mcspot.engine", "mcspot.io", "mcspot.analysis")),
     ("geometries", ("mcspot.geometries",)),
     ("physics", ("mcspot.physics", "mcspot.plotting")),
