@@ -25,9 +25,17 @@ EXIT_FAILED = 3
 EXIT_INTERRUPTED = 130
 
 
+class _Parser(argparse.ArgumentParser):
+    """An option error is one ``mcspot: error:`` line and exit 2, like every bad input (not
+    argparse's usage block); subcommand parsers are of this class too."""
+
+    def error(self, message):
+        raise ConfigError(f"{message} (see {self.prog} --help)")
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="mcspot", description="Monte Carlo simulation of the spot "
-                                "model of dense granular flow.")
+    p = _Parser(prog="mcspot", description="Monte Carlo simulation of the spot "
+                "model of dense granular flow.")
     p.add_argument("--version", action="version", version=f"mcspot {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
@@ -45,6 +53,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--no-figure", action="store_true", help="do not write the PNG figure")
     r.add_argument("--quick", action="store_true", help="the run file's [smoke] settings on "
                    "top (a few seconds: to try a run file, or test it)")
+    r.add_argument("--check", action="store_true", help="only validate the settings and the "
+                   "output path, print the estimated work and memory, and exit (0: valid)")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     r.add_argument("--overwrite", action="store_true", help="replace an existing result")
     r.add_argument("--resume", metavar="OUT.h5", help="continue an incomplete run (or a sweep "
@@ -200,25 +210,57 @@ def _executor(args, cfg):
 
 
 def cmd_run(args) -> int:
-    from .config import load_raw
-    from .engine.runner import default_output_path
+    from .config import check_resources, load_raw
+    from .engine.executors import check_executor
+    from .engine.runner import check_resumable, check_writable, default_output_path
     from .engine.sweep import expand, is_sweep_folder
 
     if args.resume and (args.run_file or args.output or args.assignments or args.sweep
                         or args.seed is not None or args.quick):
         raise ConfigError(f"--resume {args.resume}: takes its settings from the file; only "
                           f"--realizations, --workers, --target-sem and the executor may be given")
+    check_executor(args.executor, args.scheduler)
     if args.resume and is_sweep_folder(args.resume):
+        if args.check:
+            raise ConfigError(f"--check --resume {args.resume}: a sweep folder; check one of "
+                              f"its points (--resume FOLDER/point-000.h5 --check)")
         return _run_sweep(args, args.resume, None)
     if args.resume:
-        cfg = resume_config_of(read_result(args.resume).config, args)
+        saved = read_result(args.resume)
+        cfg = resume_config_of(saved.config, args)
+        check_resumable(saved, cfg)
+        estimate = check_resources(cfg)
+        if args.check:
+            return _valid(cfg, estimate, f"resuming {args.resume!r}")
         return _run_one(args, cfg, args.resume, resume=True)
     points = expand(load_raw(args.run_file, _run_assignments(args), args.quick), args.sweep)
+    estimates = [check_resources(cfg) for _, cfg in points]
     if len(points) > 1 or args.sweep:
         folder = args.output or os.path.splitext(os.path.basename(args.run_file or "sweep"))[0]
+        if args.check:
+            if is_sweep_folder(folder) and not args.overwrite:
+                raise ResultFileError(f"{folder}: holds a sweep already; pass --overwrite to "
+                                      f"replace it, or --resume {folder} to continue it")
+            memory = max(estimates, key=lambda e: sum(e[0].values()))[0]
+            work = sum(e[1] for e in estimates)
+            return _valid(points[0][1], (memory, work), f"sweep of {len(points)} points "
+                          f"into {folder!r}; the largest point")
         return _run_sweep(args, folder, points)
     cfg = points[0][1]
-    return _run_one(args, cfg, args.output or default_output_path(cfg, args.run_file))
+    out = args.output or default_output_path(cfg, args.run_file)
+    if args.check:
+        check_writable(out, args.overwrite)
+        return _valid(cfg, estimates[0], f"output {out!r}")
+    return _run_one(args, cfg, out)
+
+
+def _valid(cfg, estimate, where: str) -> int:
+    """What ``mcspot run --check`` prints of valid settings: one line."""
+    from .config import resources_text
+    from .geometries import make_geometry
+    print(f"valid: {make_geometry(cfg).describe()}; {cfg.run.realizations} realizations x "
+          f"{cfg.run.spots} spots, seed {cfg.run.seed}; {where}; {resources_text(*estimate)}")
+    return 0
 
 
 def _run_sweep(args, folder, points) -> int:
@@ -385,6 +427,7 @@ def cmd_bench(args) -> int:
 
 def cmd_plot(args) -> int:
     from .analysis.figures import figure_path, plot, plot_sweep
+    from .engine.runner import check_writable
     from .engine.sweep import read_index
     if os.path.isdir(args.result):
         # a sweep folder: its geometry's summary figure
@@ -395,10 +438,13 @@ def cmd_plot(args) -> int:
         if not results:
             raise ResultFileError(f"{args.result}: a sweep without points")
         out = args.output or os.path.join(args.result, f"{results[0].config.kind}_summary.png")
+        check_writable(out, overwrite=True)
         print(f"wrote {plot_sweep(results, out)}")
         return 0
     result = read_result(args.result)
-    for figure in plot(result, args.output or figure_path(args.result)):
+    out = args.output or figure_path(args.result)
+    check_writable(out, overwrite=True)      # a missing folder: say so before drawing
+    for figure in plot(result, out):
         print(f"wrote {figure}")
     return 0
 
@@ -524,8 +570,8 @@ COMMANDS = {"run": cmd_run, "compare": cmd_compare, "merge": cmd_merge, "bench":
 
 
 def main(argv=None) -> int:
-    args = _parser().parse_args(argv)
     try:
+        args = _parser().parse_args(argv)
         return COMMANDS[args.command](args)
     except (ConfigError, ResultFileError) as exc:
         print(f"mcspot: error: {exc}", file=sys.stderr)

@@ -44,6 +44,14 @@ def one_of(*choices) -> tuple[Callable[[Any], bool], str]:
     return (lambda v: v in choices), "one of " + ", ".join(map(repr, choices))
 
 
+# every integer setting fits a 64-bit integer (the kernels' and the result file's type);
+# every float setting is 0 or between FLOAT_TINY and FLOAT_HUGE in magnitude, so that no
+# check, size or step count computed from the settings overflows or divides by zero
+INT64_END = 2 ** 63
+FLOAT_HUGE = 1e12
+FLOAT_TINY = 1e-12
+
+
 class Setting(NamedTuple):
     """One key: its default, its type (float accepts integers; int accepts neither floats
     nor booleans), what is allowed in words, and the rule that checks it."""
@@ -71,10 +79,12 @@ COMMON: dict[str, dict[str, Setting]] = {
         "realizations": Setting(64, int, "an integer >= 2 (standard errors need two)",
                                 lambda v: v >= 2),
         "spots": Setting(1_000_000, int, "an integer >= 1 (spots per realization)", positive),
-        "seed": Setting(2026, int, "an integer >= 0", non_negative),
+        "seed": Setting(2026, int, "an integer in [0, 2**63) (stored as a 64-bit integer)",
+                        lambda v: 0 <= v < INT64_END),
         "workers": Setting(0, int, "an integer >= 0 (0: one per core)", non_negative),
-        "first_realization": Setting(0, int, "an integer >= 0 (spawn key of the first "
-                                     "realization)", non_negative),
+        "first_realization": Setting(0, int, "an integer in [0, 2**63) (spawn key of the "
+                                     "first realization, stored as a 64-bit integer)",
+                                     lambda v: 0 <= v < INT64_END),
         "target_field": Setting("", str, "a field name, or \"\" for no target"),
         "target_rel_sem": Setting(0.0, float, "a relative standard error in [0, 1) (0: no "
                                   "target)", lambda v: 0 <= v < 1),
@@ -219,12 +229,21 @@ def _coerce(schema: dict, section: str, key: str, value):
     if kind is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{where}: wrong type, must be a number: {allowed}")
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:
+            value = math.inf
         if not math.isfinite(value):
             raise ConfigError(f"{where}: must be finite: {allowed}")
+        if value and not FLOAT_TINY <= abs(value) <= FLOAT_HUGE:
+            raise ConfigError(f"{where}: must be 0 or between {FLOAT_TINY:g} and "
+                              f"{FLOAT_HUGE:g} in magnitude: {allowed}")
     elif kind is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(f"{where}: wrong type, must be an integer: {allowed}")
+        if not -INT64_END <= value < INT64_END:
+            raise ConfigError(f"{where}: must fit a 64-bit integer (magnitude below 2**63): "
+                              f"{allowed}")
     elif not isinstance(value, kind):
         raise ConfigError(f"{where}: wrong type, must be {allowed}")
     if not setting.rule(value):
@@ -289,6 +308,10 @@ def from_dict(raw: dict) -> Config:
         raise ConfigError(f"[run] target_field = {fmt(r.target_field)}, target_rel_sem = "
                           f"{fmt(r.target_rel_sem)}: give both (a field and a relative "
                           f"standard error > 0) or neither")
+    if r.first_realization + r.realizations > INT64_END:
+        raise ConfigError(f"[run] first_realization = {r.first_realization}: with "
+                          f"realizations = {r.realizations} the spawn keys pass 2**63 - 1 "
+                          f"(stored as 64-bit integers)")
     return cfg
 
 
@@ -299,11 +322,18 @@ def parse_assignment(text: str) -> tuple[str, str, Any]:
                           f"e.g. spot.step=4")
     name, value_text = text.split("=", 1)
     section, key = (part.strip() for part in name.split(".", 1))
+    if any(c in value_text for c in "\n\r\x00"):
+        raise ConfigError(f"--set {text!r}: the value must be one line of text (no "
+                          f"newline or NUL; one TOML value, e.g. spot.step=4); put several "
+                          f"settings in a run file")
     try:
-        value = tomllib.loads(f"v = {value_text.strip()}")["v"]
+        parsed = tomllib.loads(f"v = {value_text.strip()}")
     except tomllib.TOMLDecodeError:
-        value = value_text.strip()
-    return section, key, value
+        return section, key, value_text.strip()
+    if list(parsed) != ["v"]:
+        raise ConfigError(f"--set {text!r}: the value must be exactly one TOML value, "
+                          f"e.g. spot.step=4")
+    return section, key, parsed["v"]
 
 
 def read_run_file(path: str | os.PathLike) -> dict:
@@ -318,6 +348,9 @@ def read_run_file(path: str | os.PathLike) -> dict:
         raise ConfigError(f"run file {os.fspath(path)!r}: not valid TOML: {exc}") from None
     except UnicodeDecodeError:
         raise ConfigError(f"run file {os.fspath(path)!r}: not a text file") from None
+    except (OSError, ValueError) as exc:     # name too long, no permission, a NUL byte...
+        why = getattr(exc, "strerror", None) or exc
+        raise ConfigError(f"run file {os.fspath(path)[:200]!r}: cannot read: {why}") from None
 
 
 def load(run_file: str | os.PathLike | None = None, assignments: list[str] = (),
@@ -373,3 +406,91 @@ def differences(a: Config, b: Config, ignore: dict[str, tuple[str, ...]] = {}) -
         out += [f"{section}.{key}" for key in list(sa) + [k for k in sb if k not in sa]
                 if key not in (skip or ()) and sa.get(key) != sb.get(key)]
     return out
+
+
+# --- what a run costs: refused above these limits before anything is allocated -------------
+
+# memory: the largest process of a run may hold at most this fraction of the physical memory
+# (the rest is the operating system's, the workers' and other jobs'); 8 GiB where the
+# machine does not say. Work: at most this many walk parts (spot steps x sub-steps), about
+# four months at 1e8 parts/s; every run file in runs/ needs less than 1e12.
+MEMORY_FRACTION = 0.5
+MEMORY_FALLBACK = 8 * 2 ** 30
+WORK_LIMIT = 1e15
+
+
+def memory_limit() -> int:
+    """The most bytes a run's largest process may hold (``MEMORY_FRACTION`` of RAM)."""
+    try:
+        return int(MEMORY_FRACTION * os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return MEMORY_FALLBACK
+
+
+def size_text(n: float) -> str:
+    """Bytes in words: 512 B, 3.2 MiB, 1.5e+06 TiB."""
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if n < 1024:
+            return f"{n:.3g} {unit}"
+        n /= 1024
+    return f"{n:.3g} TiB"
+
+
+def estimate(cfg: Config) -> tuple[dict[str, int], float]:
+    """(bytes by what holds them, walk parts) of a run of ``cfg``, from its geometry's
+    ``memory_estimate`` and ``work_estimate``: nothing is allocated."""
+    cls = registry.geometry_class(cfg.kind)
+    return cls.memory_estimate(cfg), float(cls.work_estimate(cfg))
+
+
+def _driving_key(cfg: Config, measure: Callable[[Config], float]):
+    """The (section, key) whose return to its default lowers ``measure`` the most (None:
+    no changed key does)."""
+    base, now = defaults_for(cfg.kind), cfg.to_dict()
+    best = None
+    for section, keys in now.items():
+        for key, value in keys.items():
+            if value == base[section][key]:
+                continue
+            raw = copy.deepcopy(now)
+            raw[section][key] = base[section][key]
+            try:
+                lower = measure(from_dict(raw))
+            except ConfigError:
+                continue
+            if best is None or lower < best[0]:
+                best = (lower, section, key)
+    return None if best is None else best[1:]
+
+
+def _refusal(cfg: Config, driver, what: str) -> ConfigError:
+    if driver is None:
+        return ConfigError(what)
+    section, key = driver
+    return ConfigError(f"[{section}] {key} = {fmt(getattr(getattr(cfg, section), key))}: "
+                       f"{what}")
+
+
+def check_resources(cfg: Config) -> tuple[dict[str, int], float]:
+    """Refuse (``ConfigError``, naming the key that drives it) a run whose memory estimate
+    passes ``memory_limit()`` or whose work passes ``WORK_LIMIT``; else the estimate."""
+    memory, work = estimate(cfg)
+    total, limit = sum(memory.values()), memory_limit()
+    if total > limit:
+        part = max(memory, key=memory.get)
+        driver = _driving_key(cfg, lambda c: estimate(c)[0].get(part, 0))
+        raise _refusal(cfg, driver, f"the run would hold about {size_text(total)} in memory "
+                       f"({part}: {size_text(memory[part])}), more than the limit of "
+                       f"{size_text(limit)} ({MEMORY_FRACTION:g} of this machine's memory)")
+    if work > WORK_LIMIT:
+        driver = _driving_key(cfg, lambda c: estimate(c)[1])
+        raise _refusal(cfg, driver, f"the run would take about {work:.3g} walk parts (spot "
+                       f"steps x sub-steps), more than the limit of {WORK_LIMIT:g}")
+    return memory, work
+
+
+def resources_text(memory: dict[str, int], work: float) -> str:
+    """The estimate in words, for ``mcspot run --check``."""
+    parts = ", ".join(f"{name} {size_text(n)}" for name, n in memory.items())
+    return (f"estimated {work:.3g} walk parts; memory {size_text(sum(memory.values()))} "
+            f"({parts}; limit {size_text(memory_limit())})")

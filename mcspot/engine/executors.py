@@ -158,11 +158,12 @@ class DaskExecutor(SerialExecutor):
         with dask.config.set({"distributed.scheduler.allowed-failures": 1,
                               "distributed.scheduler.worker-saturation": "inf"}):
             if scheduler:
+                check_scheduler_address(scheduler)
                 try:
                     # connect timeout: dask's distributed.comm.timeouts.connect (30 s)
                     self.client = Client(scheduler)
                     self.client.wait_for_workers(1, timeout=60)
-                except (OSError, TimeoutError) as exc:
+                except (OSError, TimeoutError, ValueError) as exc:
                     raise ConfigError(f"--scheduler {scheduler!r}: cannot use this dask "
                                       f"scheduler ({_describe(exc)})") from None
             else:
@@ -215,6 +216,31 @@ class DaskExecutor(SerialExecutor):
 def resolve_workers(workers: int) -> int:
     """``[run] workers``: 0 is one per core."""
     return workers if workers > 0 else (os.cpu_count() or 1)
+
+
+def check_scheduler_address(scheduler: str) -> None:
+    """A dask scheduler address that dask can parse (``tcp://host:8786``, ``host:8786``);
+    whether anything listens there shows only on connecting."""
+    try:
+        from distributed.comm.addressing import get_address_host_port, parse_address
+        parse_address(scheduler)
+        get_address_host_port(scheduler)
+    except ImportError:
+        raise ConfigError("--executor dask: dask.distributed is not installed; install "
+                          "it with pip install 'mcspot[dask]'") from None
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"--scheduler {scheduler!r}: not a dask scheduler address, e.g. "
+                          f"tcp://host:8786 ({exc})") from None
+
+
+def check_executor(kind: str, scheduler: str | None) -> None:
+    """The executor options, checked without starting anything."""
+    if kind not in EXECUTORS:
+        raise ConfigError(f"--executor {kind!r}: must be one of {', '.join(EXECUTORS)}")
+    if scheduler and kind != "dask":
+        raise ConfigError(f"--scheduler {scheduler!r}: only with --executor dask")
+    if scheduler:
+        check_scheduler_address(scheduler)
 
 
 def make_executor(kind: str = "processes", workers: int = 1, scheduler: str | None = None):

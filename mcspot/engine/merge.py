@@ -32,11 +32,15 @@ def merge_files(paths, out, overwrite: bool = False):
     merged = ensemble_from_file(first)
     seen = {key: first.path for key in merged.keys}
     for f in files[1:]:
+        if f.config.kind != first.config.kind:
+            raise ConfigError(f"merge: {first.path} is a {first.config.kind!r} run and {f.path} "
+                              f"a {f.config.kind!r} run; only runs of one geometry kind (and "
+                              f"the same physics, grid and spots) can be merged")
         changed = differences(first.config, f.config, MERGEABLE)
         if changed:
             a, b = first.config.to_dict(), f.config.to_dict()
-            detail = "; ".join(f"{k}: {a[k.split('.')[0]][k.split('.')[1]]!r} vs "
-                               f"{b[k.split('.')[0]][k.split('.')[1]]!r}" for k in changed)
+            value = lambda d, k: d.get(k.split(".")[0], {}).get(k.split(".")[1])  # noqa: E731
+            detail = "; ".join(f"{k}: {value(a, k)!r} vs {value(b, k)!r}" for k in changed)
             raise ConfigError(f"merge: {first.path} and {f.path} differ in {detail}; only "
                               f"runs of the same physics, grid and spots can be merged")
         part = ensemble_from_file(f)

@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from ..config import Config, ConfigError, differences
+from ..config import Config, ConfigError, check_resources, differences
 from ..geometries import make_geometry
 from ..io.results import FieldStats, ResultFile, ResultFileError, read_result, write_result
 from ..physics.stats import RunningStats
@@ -101,7 +101,8 @@ def ensemble_from_file(saved: ResultFile) -> EnsembleResult:
                            for name in saved.run.get("scalars", [])})
 
 
-def _check_resumable(saved: ResultFile, cfg: Config) -> None:
+def check_resumable(saved: ResultFile, cfg: Config) -> None:
+    """Refuse (``ConfigError``) to continue ``saved`` with the settings ``cfg``."""
     changed = differences(saved.config, cfg, RESUMABLE)
     if changed:
         raise ConfigError(f"--resume {saved.path}: the file was made with other settings of "
@@ -128,6 +129,8 @@ def check_writable(path, overwrite: bool) -> None:
         with open(probe, "wb"):
             pass
         os.remove(probe)
+    except ValueError as exc:        # a NUL byte in the name
+        raise ResultFileError(f"{path!r}: cannot write: {exc}") from None
     except OSError as exc:
         folder = os.path.dirname(os.path.abspath(path))
         if not os.path.isdir(folder):
@@ -144,11 +147,12 @@ def run(cfg: Config, path, executor, progress=None, *, resume: bool = False,
     If interrupted, or a realization fails, the finished realizations are written (marked
     incomplete) before ``RunInterrupted`` (or ``RunFailed``) propagates.
     """
+    check_resources(cfg)            # before anything is allocated
     geometry = make_geometry(cfg)
     target = Target(cfg, geometry) if cfg.run.target_field else None
     if resume:
         saved = read_result(path)
-        _check_resumable(saved, cfg)
+        check_resumable(saved, cfg)
         previous = ensemble_from_file(saved)
         continuum, response = saved.continuum, saved.nuisance_response
         refine = int(saved.continuum_attrs["refine"])

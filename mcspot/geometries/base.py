@@ -37,6 +37,7 @@ docs/adding-a-geometry.md walks through a new one.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -78,6 +79,58 @@ class Geometry:
         return None
 
     sweep_figure = None
+
+    # --- what a run of these settings costs, before anything is allocated ---------------
+
+    @classmethod
+    def memory_estimate(cls, cfg) -> dict[str, int]:
+        """Bytes the largest process of a run of ``cfg`` holds at once, by what holds them
+        (``config.check_resources`` adds them up and refuses too much). Computed from the
+        settings and the geometry's grid, allocating nothing. The default: every field's
+        bin arrays (``BIN_ARRAYS_PER_FIELD``, plus ``BIN_ARRAYS`` more: visits, walk sums)
+        and the tracers; a geometry adds its continuum solver (``continuum_cells``)."""
+        geometry = cls.from_config(cfg)
+        bins = math.prod(geometry.grid.shape)
+        out = {"grid bins": 8 * bins * (BIN_ARRAYS_PER_FIELD * len(geometry.FIELDS)
+                                        + BIN_ARRAYS)}
+        cells = cls.continuum_cells(cfg, geometry)
+        if cells:
+            out["continuum solver cells"] = SOLVER_CELL_BYTES * cells
+        tracers = getattr(geometry, "tracers", None)
+        if tracers:
+            dimension = tracers.influence.dimension
+            samples = cfg.run.spots // tracers.sample_interval + 2
+            # the samples in the walk and again in the result file, and each tracer's state
+            out["tracer trajectories"] = 8 * tracers.count * (2 * dimension * samples + 32)
+        return out
+
+    @classmethod
+    def continuum_cells(cls, cfg, geometry) -> int:
+        """Cells of the continuum solver's finest grid (0: no solver beyond the bins)."""
+        return 0
+
+    @classmethod
+    def steps_per_spot(cls, cfg) -> float:
+        """Spot steps (each of ``[walk] substeps`` parts) one spot walks, at most or on
+        average; the default, ``[walk] max_steps``, bounds a walk that ends on leaving."""
+        return cfg.walk.max_steps
+
+    @classmethod
+    def work_estimate(cls, cfg) -> float:
+        """Walk parts (spot steps × sub-steps) of the whole run."""
+        return (float(cfg.run.realizations) * cfg.run.spots * cls.steps_per_spot(cfg)
+                * cfg.walk.substeps)
+
+
+# what ``memory_estimate`` counts per bin: for each field its ensemble statistics, the
+# merged and stored copies (mean, s.e., count, M2), the continuum and its nuisance response
+# and the result file's in-memory image of them; and beside the fields, the visits, the
+# walk's sums (occupancy and up to three components) and the coordinates
+BIN_ARRAYS_PER_FIELD = 16
+BIN_ARRAYS = 8
+# a cell of a continuum solver: the sparse matrix, its factorisation's fill-in and the
+# fields on it (an upper estimate for the 2D solvers)
+SOLVER_CELL_BYTES = 1024
 
 
 @dataclass(frozen=True)

@@ -119,6 +119,16 @@ class Couette(Geometry):
                    grid, tracers=tr.TracerSetup.from_config(
                        cfg, math.pi * (g.outer_radius ** 2 - g.inner_radius ** 2)))
 
+    @classmethod
+    def continuum_cells(cls, cfg, geometry) -> int:
+        """The radial solution's fine cells (``_radial``): step / 400 wide."""
+        g = geometry.grid
+        return g.nr * max(1, math.ceil(g.hr / (cfg.spot.step / 400.0))) + STEP_TABLE_NODES
+
+    @classmethod
+    def steps_per_spot(cls, cfg) -> float:
+        return cfg.couette.burn_in + cfg.couette.steps
+
     def describe(self) -> str:
         parts = f", {self.substeps} sub-steps" if self.substeps > 1 else ""
         text = (f"couette R_i = {self.inner_radius:g}, R_o = {self.outer_radius:g} d, "

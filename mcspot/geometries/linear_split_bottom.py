@@ -113,6 +113,16 @@ class LinearSplitBottom(Geometry):
                    Grid.covering(-half, half, 0.0, g.height, cfg.grid.spacing),
                    cfg.compare.exclude_walls, c.tracer_length, setup)
 
+    @classmethod
+    def continuum_cells(cls, cfg, geometry) -> int:
+        """The profile's fine cells across x (``_profiles``): step / 200 wide."""
+        g = geometry.grid
+        return g.nx * max(1, math.ceil(g.hx / (cfg.spot.step / 200.0)))
+
+    @classmethod
+    def steps_per_spot(cls, cfg) -> float:
+        return cfg.linear.burn_in + cfg.linear.steps
+
     def describe(self) -> str:
         parts = f", {self.substeps} sub-steps" if self.substeps > 1 else ""
         text = (f"linear split-bottom {self.width:g} x {self.height:g} d, alpha = {self.alpha:g}, "

@@ -135,6 +135,17 @@ class Silo(Geometry):
                    cfg.walk.max_steps, Grid.covering(-half, half, 0.0, g.height, cfg.grid.spacing),
                    setup)
 
+    @classmethod
+    def continuum_cells(cls, cfg, geometry) -> int:
+        """The solver runs on the bins refined by f and by 2f (and 2f for the response)."""
+        f = cfg.continuum.refine or automatic_refinement(geometry.grid, cfg.spot.step)
+        return math.prod(geometry.grid.shape) * 5 * f * f
+
+    @classmethod
+    def steps_per_spot(cls, cfg) -> float:
+        """A spot rises through the height at about half a step per step, or is stopped."""
+        return min(cfg.walk.max_steps, math.ceil(2 * cfg.geometry.height / cfg.spot.step))
+
     def describe(self) -> str:
         text = (f"silo {self.width:g} x {self.height:g} d, orifice "
                 f"{self.orifice_hi - self.orifice_lo:g} d, L = {self.step:g} d, seed rule")

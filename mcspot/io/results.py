@@ -206,6 +206,59 @@ def remove_quietly(path):
         pass
 
 
+def _inconsistency(r: ResultFile) -> str:
+    """What does not fit together in ``r`` ("" if all does): the grid against the
+    configuration's, the fields against the geometry's FIELDS, every per-bin array against
+    the grid, the per-realization records against the realization count."""
+    from ..geometries import make_geometry        # the layer below: the geometry's grid
+    geometry = make_geometry(r.config)
+    shape = tuple(r.grid.shape)
+    if tuple(geometry.grid.shape) != shape or tuple(geometry.grid.axes) != tuple(r.grid.axes):
+        return (f"the grid {shape[0]} x {shape[1]} over {', '.join(r.grid.axes)} is not that "
+                f"of its settings, {geometry.grid.shape[0]} x {geometry.grid.shape[1]} over "
+                f"{', '.join(geometry.grid.axes)}")
+    try:
+        done = int(r.attrs["realizations"])
+    except (KeyError, TypeError, ValueError):
+        return "no realization count"
+    if r.fields or done:
+        missing = [name for name in geometry.FIELDS if name not in r.fields]
+        if missing:
+            return f"field {missing[0]!r} missing"
+    extra = [name for name in r.fields if name not in geometry.FIELDS]
+    if extra:
+        return f"field {extra[0]!r} is not one of the {r.config.kind} fields"
+    arrays = [(f"/fields/{name}/{part}", getattr(s, part)) for name, s in r.fields.items()
+              for part in ("mean", "sem", "count", "m2")]
+    arrays += [("/counts/visits", r.visits)]
+    arrays += [(f"/continuum/{name}", v) for name, v in r.continuum.items()]
+    arrays += [(f"/continuum/nuisance/{name}", v) for name, v in r.nuisance_response.items()]
+    for where, data in arrays:
+        if np.shape(data) != shape:
+            return f"{where} has shape {np.shape(data)}, the grid {shape}"
+    for name, s in r.fields.items():
+        if not np.all(s.count == done):
+            return f"/fields/{name}/count does not hold the realization count {done}"
+    if r.fields:
+        absent = [name for name in r.fields if name not in r.continuum]
+        if absent:
+            return f"/continuum/{absent[0]} missing"
+    run = r.run
+    if np.ndim(run["spawn_keys"]) != 2:
+        return f"/run/spawn_keys has shape {np.shape(run['spawn_keys'])}"
+    for key in RUN_DATASETS:
+        if len(run[key]) != done:
+            return f"/run/{key} has {len(run[key])} entries for {done} realizations"
+    for name in run.get("counters", []):
+        if str(name) not in run:
+            return f"/run counter {str(name)!r} missing"
+    for name in run.get("scalars", []):
+        values = run.get(f"{name}_by_realization")
+        if values is None or len(values) != done:
+            return f"/run {name}_by_realization missing or not one per realization"
+    return ""
+
+
 def read_result(path) -> ResultFile:
     """Read a result file; any problem is a ``ResultFileError`` that says what is wrong."""
     path = os.fspath(path)
@@ -248,16 +301,21 @@ def read_result(path) -> ResultFile:
                 a = f["analysis"]
                 analysis = {**{k: v for k, v in a.attrs.items() if k != "description"},
                             **{k: d[()] for k, d in a.items()}}
-            return ResultFile(path, cfg, grid, fields, continuum, dict(f["continuum"].attrs),
-                              response, nuisance_name,
-                              f["counts/visits"][()],
-                              {**dict(f["run"].attrs),
-                               "spawn_keys": f["run/spawn_keys"][()],
-                               "realization_seeds": f["run"].get(
-                                   "realization_seeds",
-                                   np.full(len(f["run/spawn_keys"]), cfg.run.seed))[()],
-                               "steps_per_realization": f["run/steps_per_realization"][()]},
-                              dict(f.attrs), read_trajectories(f), analysis)
+            result = ResultFile(path, cfg, grid, fields, continuum, dict(f["continuum"].attrs),
+                                response, nuisance_name,
+                                f["counts/visits"][()],
+                                {**dict(f["run"].attrs),
+                                 "spawn_keys": f["run/spawn_keys"][()],
+                                 "realization_seeds": f["run"].get(
+                                     "realization_seeds",
+                                     np.full(len(f["run/spawn_keys"]), cfg.run.seed))[()],
+                                 "steps_per_realization": f["run/steps_per_realization"][()]},
+                                dict(f.attrs), read_trajectories(f), analysis)
+        problem = _inconsistency(result)
+        if problem:
+            raise ResultFileError(f"{path}: damaged or incomplete mcspot result file "
+                                  f"({problem})")
+        return result
     except ResultFileError:
         raise
     except (KeyError, OSError, ValueError, TypeError, ConfigError) as exc:

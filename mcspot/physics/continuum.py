@@ -85,9 +85,9 @@ def automatic_refinement(grid: Grid, step: float, max_cells: int = 100_000) -> i
     """Refinement of the bins for the solver: cells no wider than L/4 (cell Péclet number
     |m| h / D ≤ 1/2, where central fluxes are accurate), within ``max_cells``."""
     factor = max(1, math.ceil(max(grid.hx, grid.hz) / (step / 4.0) - 1e-9))
-    while factor > 1 and grid.nx * grid.nz * factor * factor > max_cells:
-        factor -= 1
-    return factor
+    # the largest factor f <= that with nx nz f^2 <= max_cells (closed form: a tiny step
+    # would make a loop down from it take forever)
+    return max(1, min(factor, math.isqrt(max_cells // (grid.nx * grid.nz))))
 
 
 def segment_overlap(edges: np.ndarray, lo: float, hi: float) -> np.ndarray:
