@@ -185,7 +185,10 @@ def format_comparison(c: Comparison) -> str:
             empty = [f.name for f in c.fields if not f.dof > 0]
             why = (f"too few bins to compare in {', '.join(empty)} (fewer than 2 bins in "
                    f"{c.region})")
-        return f"{why}: run longer (--resume)\nverdict: NOT COMPARED"
+        lines = [f"{why}: run longer (--resume)"]
+        if c.analysis:
+            lines += c.analysis_lines(c.analysis)
+        return "\n".join(lines + ["verdict: NOT COMPARED"])
     width = max([14] + [len(f.name) for f in c.fields])
     own = f"own fit of {c.nuisance_name}" if c.nuisance_name else ""
     lines = [f"{'field':<{width}} {'chi2':>9} {'dof':>7} {'p_value':>9} {'max|z|':>7} "
