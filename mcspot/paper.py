@@ -22,6 +22,7 @@ from typing import Callable
 import numpy as np
 
 from ._version import __version__
+from .analysis.compare import format_comparison
 from .api import Result, config_of, load
 from .config import ConfigError, differences, load_raw
 from .io.results import ResultFileError, read_result, remove_quietly
@@ -491,10 +492,9 @@ def _verdict(result: Measured) -> tuple[bool, str]:
     if not getattr(c, "enough", True):
         return False, (f"NOT COMPARED: too few realizations or visited bins "
                        f"({result.realizations} realizations; {c.region}); run longer")
-    return c.agree, (f"Monte Carlo and continuum {'AGREE' if c.agree else 'DISAGREE'} at "
-                     f"significance {c.significance:g} (each test at "
-                     f"{c.per_test_threshold:.3g}; {len(c.fields)} fields, "
-                     f"{result.realizations} realizations)")
+    # the verdict line of mcspot compare: it names the run's fitted nuisance
+    line = format_comparison(c).splitlines()[-1].removeprefix("verdict: ")
+    return c.agree, f"{line}; {len(c.fields)} fields, {result.realizations} realizations"
 
 
 def _field_table(result: Measured) -> list[str]:
