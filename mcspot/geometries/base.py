@@ -29,6 +29,9 @@ and offers, as an instance:
 - ``tracer_summary(run, b_p_values)``: what the result file keeps of the tracers;
 - ``figure(result, path)``: draw the figures of a result, return the paths written;
   optionally ``sweep_figure(results, path)`` for a sweep folder of this kind;
+- ``memory_estimate(cfg)``, from ``continuum_cells(cfg, geometry)`` and
+  ``steps_per_spot(cfg)`` (classmethods): what a run would hold and do, estimated from the
+  settings before anything is allocated (``mcspot run --check``, the limits in ``config``);
 - ``bench_walks()``: the walks ``mcspot bench`` measures, each with its plain-NumPy
   reference and its RNG-only loop (``BenchWalk``); ``bench_tracers()``: its tracer bench
   (``BenchTracers``), if any.
