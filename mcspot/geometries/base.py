@@ -57,6 +57,16 @@ class Geometry:
     SETTINGS: dict[str, dict[str, Setting]] = {}
     DEFAULTS: dict[str, dict] = {}
     SMOKE: dict[str, dict] = {}
+    # a geometry with tracers: the bare fields, and the tracer fields added when it has them
+    BARE_FIELDS: dict[str, tuple[str, str]] = {}
+    TRACER_FIELDS: dict[str, tuple[str, str]] = {}
+
+    @property
+    def FIELDS(self) -> dict[str, tuple[str, str]]:
+        """Field name → (units, description) of this run's fields."""
+        if getattr(self, "tracers", None):
+            return {**self.BARE_FIELDS, **self.TRACER_FIELDS}
+        return self.BARE_FIELDS
 
     @classmethod
     def check(cls, cfg) -> None:

@@ -55,6 +55,8 @@ STEP_TABLE_NODES = 16385
 class Couette(Geometry):
     kind = "couette"
     NUISANCE = "outer amplitude - 1"
+    BARE_FIELDS = FIELDS
+    TRACER_FIELDS = TRACER_FIELDS
     SETTINGS = {
         "geometry": {
             "inner_radius": Setting(30.0, float, "a radius > 0 (grain diameters)", positive),
@@ -84,10 +86,6 @@ class Couette(Geometry):
     grid: Grid
     credit_fraction: float = 0.5
     tracers: tr.TracerSetup | None = None
-
-    @property
-    def FIELDS(self) -> dict:
-        return {**FIELDS, **TRACER_FIELDS} if self.tracers else FIELDS
 
     @classmethod
     def check(cls, c: Config) -> None:

@@ -50,6 +50,8 @@ SMOOTHING_SUBCELLS = 8       # fine cells per bin and direction on which ŵ * u_
 class LinearSplitBottom(Geometry):
     kind = "linear_split_bottom"
     NUISANCE = "outer amplitude - 1"
+    BARE_FIELDS = FIELDS
+    TRACER_FIELDS = TRACER_FIELDS
     SETTINGS = {
         "geometry": {
             "width": Setting(40.0, float, "a width > 0 (grain diameters)", positive),
@@ -84,10 +86,6 @@ class LinearSplitBottom(Geometry):
     exclude_walls: float
     tracer_length: float = 1.0
     tracers: tr.TracerSetup | None = None
-
-    @property
-    def FIELDS(self) -> dict:
-        return {**FIELDS, **TRACER_FIELDS} if self.tracers else FIELDS
 
     @classmethod
     def check(cls, c: Config) -> None:

@@ -69,6 +69,8 @@ class Silo(Geometry):
     driver, the writer and the comparison use of any geometry (``geometries.base``)."""
     kind = "silo"
     NUISANCE = "source offset (steps)"
+    BARE_FIELDS = FIELDS
+    TRACER_FIELDS = TRACER_FIELDS
     SETTINGS = {
         "geometry": {
             "width": Setting(60.0, float, "a width > 0 (grain diameters)", positive),
@@ -99,10 +101,6 @@ class Silo(Geometry):
     max_steps: int
     grid: Grid
     tracers: TracerSetup | None = None
-
-    @property
-    def FIELDS(self) -> dict:
-        return {**FIELDS, **TRACER_FIELDS} if self.tracers else FIELDS
 
     @classmethod
     def check(cls, c: Config) -> None:

@@ -99,7 +99,7 @@ _distance = "a distance >= 0 (in units of L)"
 @dataclass(frozen=True, eq=False)
 class SplitBottom(Geometry):
     kind = "split_bottom"
-    FIELDS = FIELDS
+    BARE_FIELDS = FIELDS
     NUISANCE = "outer amplitude - 1"
     # the Fenistein-van Hecke cell in grain diameters (R_s = 85 mm, R_o = 105 mm, 0.3 mm
     # grains), no inner cylinder, filled to H = 0.3 R_s
