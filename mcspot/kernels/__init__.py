@@ -10,10 +10,10 @@ from .steps import (drift_direction, linear_cell_drift, mcp_drift_direction, rul
                     seed_rule_step, slipline_choice, slipline_moments_from_choice,
                     slipline_rule_moments, slipline_rule_step, slipline_step_from_choice,
                     slipline_substep)
-from .tracers import (GAUSSIAN, UNIFORM, AnnulusWalls, BoxBins, Influence, PolarBins, SiloBox,
-                      SortedCells, Tracers, build_cells, influence, influence_field,
+from .tracers import (GAUSSIAN, UNIFORM, AnnulusWalls, BoxBins, PolarBins, SiloBox,
+                      SortedCells, build_cells, influence, influence_field,
                       move_tracers, move_tracers_annulus, sync_positions)
-from .tracers3d import CellList3D, ClosedBox, build_cells_3d, move_tracers_box3d
+from .tracers3d import ClosedBox, build_cells_3d, move_tracers_box3d
 from .walk2d import box_step, credit_step, walk_box, walk_box_seed_rule
 from .walk_box3d import linear_cell_table, walk_closed_box
 from .walk_split_bottom import split_bottom_moment_field, walk_split_bottom
@@ -28,7 +28,7 @@ __all__ = ["Bins", "Cylinder", "DriftField", "Table", "TracerArgs",
            "seed_rule_part", "bin_index", "nearest_node", "reflect_into",
            "walk_box_seed_rule", "walk_box", "box_step", "credit_step",
            "GAUSSIAN", "UNIFORM", "SortedCells", "SiloBox", "BoxBins", "AnnulusWalls",
-           "PolarBins", "Influence", "Tracers", "CellList3D", "ClosedBox", "build_cells",
+           "PolarBins", "ClosedBox", "build_cells",
            "influence", "influence_field",
            "move_tracers", "move_tracers_annulus", "sync_positions", "build_cells_3d",
            "move_tracers_box3d",

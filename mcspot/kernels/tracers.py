@@ -52,8 +52,6 @@ SiloBox = namedtuple("SiloBox", ["x_left", "x_right", "z_bottom", "z_top", "exit
 BoxBins = namedtuple("BoxBins", ["x0", "z0", "inv_hx", "inv_hz"])
 AnnulusWalls = namedtuple("AnnulusWalls", ["r_in", "r_out"])
 PolarBins = namedtuple("PolarBins", ["r0", "inv_hr", "htheta"])
-Influence = namedtuple("Influence", ["kind", "radius", "w0", "inv_two_sigma2"])
-Tracers = namedtuple("Tracers", ["x", "z", "exit_step", "anchor"])
 # what a walk with tracers carries for them: the credit buffer (``credit_buffer``), the
 # arguments of its ``move`` kernel (``bounds``, ``bins``: e.g. a SiloBox and BoxBins) and
 # the samples (``flush_tracers``)

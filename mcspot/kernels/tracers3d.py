@@ -10,8 +10,8 @@ gathers the tracers within R (positions before the part), then moves them and re
 those that changed cell. ``cells`` = (head, nxt, prv, cell_of, hits, hit_w, geo, dims):
 head[c] the first tracer of cell c (−1: empty), nxt/prv the list links, cell_of the cell of
 each tracer, hits/hit_w scratch for the gathered tracers and their w; geo = (x0, z0, hx,
-hy, hz, length), dims = (ncx, ncy, ncz); cell (a, b, c) = (a·ncy + b)·ncz + c. A plain
-tuple in that order or a ``CellList3D``; the kernels read geo and dims once, into a
+hy, hz, length), dims = (ncx, ncy, ncz); cell (a, b, c) = (a·ncy + b)·ncz + c
+(``physics.tracers.box_cells_3d`` builds it); the kernels read geo and dims once, into a
 ``CellGrid3D`` (``cell_grid``).
 """
 from collections import namedtuple
@@ -20,8 +20,6 @@ from .jit import inline_kernel, kernel
 from .fold import bin_index, reflect_into
 from .tracers import anchor_at, influence
 
-CellList3D = namedtuple("CellList3D", ["head", "nxt", "prv", "cell_of", "hits", "hit_w", "geo",
-                                       "dims"])
 CellGrid3D = namedtuple("CellGrid3D", ["x0", "z0", "inv_hx", "inv_hy", "inv_hz", "length",
                                        "ncx", "ncy", "ncz"])
 # the closed box of ``move_tracers_box3d`` (a plain tuple in this order works too)
