@@ -115,20 +115,11 @@ class Result:
 
 
 def _grid_coordinates(file) -> dict[str, tuple]:
-    """Axis → (bin centres, units) as the file stores them (``d`` or ``rad``)."""
-    import h5py
+    """Axis → (bin centres, units), the units as the file stores them."""
+    from .physics.grid import axis_units
     grid = file.grid
-    out = {}
-    try:
-        with h5py.File(file.path, "r") as f:
-            for axis in grid.axes:
-                d = f["grid"][axis]
-                out[axis] = (d[()], str(d.attrs.get("units", "")))
-    except (OSError, KeyError):       # a ResultFile not (or no longer) on disk
-        out = {}
-    for axis, centres in zip(grid.axes, (grid.x, grid.z)):
-        out.setdefault(axis, (centres, "rad" if axis == "theta" else "d"))
-    return out
+    return {axis: (centres, axis_units(axis))
+            for axis, centres in zip(grid.axes, (grid.x, grid.z))}
 
 
 def _dataset(file):

@@ -43,7 +43,7 @@ import numpy as np
 
 from .._version import SCHEMA_VERSION, __version__
 from ..config import Config, ConfigError, defaults_for, from_dict, merge
-from ..physics.grid import Grid
+from ..physics.grid import Grid, axis_units
 from ..physics.stats import RunningStats
 from .h5md import PROGRAM, dataset, read_trajectories, write_trajectories
 
@@ -135,7 +135,7 @@ def write_result(path, result: ResultFile) -> None:
                                      (second, grid.z, grid.z_edges)):
             d = dataset(g, axis, centres)
             d.make_scale(axis)
-            d.attrs["units"] = "rad" if axis == "theta" else "d"
+            d.attrs["units"] = axis_units(axis)
             d.attrs["description"] = f"bin centres along {axis}"
             e = dataset(g, f"{axis}_edges", edges)
             e.attrs["units"] = "d"

@@ -28,6 +28,15 @@ class ContinuumSolution:
     flux_z: np.ndarray
 
 
+def _couple(rows, cols, vals, p, e, coef_p, coef_e, area) -> None:
+    """Matrix entries of a face flux F = coef_p ρ_p + coef_e ρ_e through ``area`` that leaves
+    cells ``p`` and enters cells ``e`` (index arrays), appended to the COO lists."""
+    for a, b, v in ((p, p, coef_p), (p, e, coef_e), (e, p, -coef_p), (e, e, -coef_e)):
+        rows.append(a.ravel())
+        cols.append(b.ravel())
+        vals.append(np.broadcast_to(v * area, a.shape).ravel())
+
+
 def solve_box_fokker_planck(grid: Grid, moments: np.ndarray, bottom_source: np.ndarray) -> ContinuumSolution:
     """Steady state in a box: no flux through the side walls and the bottom except the
     prescribed ``bottom_source`` (spots per step entering through each bottom cell face),
@@ -45,19 +54,12 @@ def solve_box_fokker_planck(grid: Grid, moments: np.ndarray, bottom_source: np.n
     index = np.arange(nx * nz).reshape(nx, nz)
     rows, cols, vals = [], [], []
 
-    def couple(p, e, coef_p, coef_e, area):
-        # flux F = coef_p ρ_p + coef_e ρ_e leaves p and enters e
-        for r, c, v in ((p, p, coef_p), (p, e, coef_e), (e, p, -coef_p), (e, e, -coef_e)):
-            rows.append(r.ravel())
-            cols.append(c.ravel())
-            vals.append((v * area).ravel())
-
     m_face = 0.5 * (mx[:-1, :] + mx[1:, :])
-    couple(index[:-1, :], index[1:, :], 0.5 * m_face + dxx[:-1, :] / hx,
-           0.5 * m_face - dxx[1:, :] / hx, hz)
+    _couple(rows, cols, vals, index[:-1, :], index[1:, :], 0.5 * m_face + dxx[:-1, :] / hx,
+            0.5 * m_face - dxx[1:, :] / hx, hz)
     m_face = 0.5 * (mz[:, :-1] + mz[:, 1:])
-    couple(index[:, :-1], index[:, 1:], 0.5 * m_face + dzz[:, :-1] / hz,
-           0.5 * m_face - dzz[:, 1:] / hz, hx)
+    _couple(rows, cols, vals, index[:, :-1], index[:, 1:], 0.5 * m_face + dzz[:, :-1] / hz,
+            0.5 * m_face - dzz[:, 1:] / hz, hx)
     # absorbing top: ρ = 0 on the face, so the outflow is the diffusive flux 2 D ρ / hz
     top = index[:, -1]
     rows.append(top)
@@ -197,13 +199,6 @@ def solve_axisymmetric_fokker_planck(grid: Grid, radial_rate: np.ndarray,
     index = np.arange(nr * nz).reshape(nr, nz)
     rows, cols, vals = [], [], []
 
-    def couple(p, e, coef_p, coef_e, area):
-        # flux F = coef_p ρ_p + coef_e ρ_e leaves p and enters e
-        for a, b, v in ((p, p, coef_p), (p, e, coef_e), (e, p, -coef_p), (e, e, -coef_e)):
-            rows.append(a.ravel())
-            cols.append(b.ravel())
-            vals.append(np.broadcast_to(v * area, a.shape).ravel())
-
     def two_part_flux(l1, v1, l2, v2):
         """(coefficient of q before, of q after) in F, and a₁."""
         a1, a2 = v1 * l1, v2 * l2
@@ -213,11 +208,11 @@ def solve_axisymmetric_fokker_planck(grid: Grid, radial_rate: np.ndarray,
     l1 = np.clip(radial_split, 0.0, hr)
     qp, qe, a1 = two_part_flux(l1, radial_rate[..., 0], hr - l1, radial_rate[..., 1])
     rp, re = qp * radial_diffusion[:-1], qe * radial_diffusion[1:]
-    couple(index[:-1, :], index[1:, :], rp, re, (r_faces[1:-1] * hz)[:, None])
+    _couple(rows, cols, vals, index[:-1, :], index[1:, :], rp, re, (r_faces[1:-1] * hz)[:, None])
     zp, ze, _ = two_part_flux(hz / 2, vertical_drift / vertical_diffusion, hz / 2,
                               vertical_drift / vertical_diffusion)
     zp, ze = zp * vertical_diffusion, ze * vertical_diffusion
-    couple(index[:, :-1], index[:, 1:], zp, ze, (r_centres * hr)[:, None])
+    _couple(rows, cols, vals, index[:, :-1], index[:, 1:], zp, ze, (r_centres * hr)[:, None])
     top = index[:, -1]
     rows.append(top)
     cols.append(top)

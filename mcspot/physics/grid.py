@@ -7,6 +7,11 @@ from dataclasses import dataclass
 import numpy as np
 
 
+def axis_units(axis: str) -> str:
+    """The units of a grid coordinate: rad for θ, grain diameters d for the others."""
+    return "rad" if axis == "theta" else "d"
+
+
 @dataclass(frozen=True)
 class Grid:
     """Regular bins on [x_lo, x_hi] × [z_lo, z_hi]; fields are indexed [first, second].
