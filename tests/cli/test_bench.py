@@ -15,7 +15,8 @@ def test_bench_json_is_complete_and_consistent(run_cli):
     walks = {(w["geometry"], w["rule"]): w for w in r["walks"]}
     assert set(walks) == {("silo", "seed"), ("couette", "seed"), ("couette", "slipline"),
                           ("couette", "fluidity"), ("linear_split_bottom", "seed"),
-                          ("split_bottom", "seed"), ("split_bottom", "fluidity")}
+                          ("split_bottom", "seed"), ("split_bottom", "fluidity"),
+                          ("hopper", "seed")}
     assert walks[("split_bottom", "fluidity")]["unit"] == "spot-steps"
     assert walks[("silo", "seed")]["unit"] == "spot-steps"
     assert walks[("couette", "slipline")]["unit"] == "walk parts"

@@ -37,7 +37,7 @@ def test_config_round_trips_through_json():
     ("spot.step=\"big\"", ["[spot] step = 'big'", "number"]),
     ("spot.stepp=3", ["[spot] stepp", "unknown key", "step"]),
     ("spots.step=3", ["[spots]", "unknown section"]),
-    ("geometry.kind=hopper", ["[geometry] kind = 'hopper'", "'silo'"]),
+    ("geometry.kind=funnel", ["[geometry] kind = 'funnel'", "'silo'"]),
     ("walk.rule=slipline", ["[walk] rule = 'slipline'", "'seed'"]),
     ("spot.step=40", ["[spot] step = 40", "half"]),
     ("grid.spacing=100", ["[grid] spacing = 100", "must not exceed"]),

@@ -89,7 +89,7 @@ def test_the_default_run_is_the_default_kinds_defaults():
 
 def test_an_unknown_kind_names_the_registered_ones():
     with pytest.raises(ConfigError) as info:
-        config.load(assignments=["geometry.kind=hopper"])
+        config.load(assignments=["geometry.kind=funnel"])
     for kind in registry.kinds():
         assert repr(kind) in str(info.value)
 

@@ -1,0 +1,162 @@
+"""The wedge hopper (geometry 'hopper', docs/physics.md §9.8).
+
+- The walk and the sector's Fokker-Planck solver agree where the continuum limit holds: a
+  purely radial drift d̂ = r̂ (radial mass flow, speed ∝ 1/r on every ray), with the power
+  check that a slightly tilted drift's continuum is rejected.
+- The seed rule in Jenike's passive radial stress field drives spots toward the walls:
+  streamlines through the apex, but not radial mass flow (|u_r| ∝ r^k with k from about −2
+  on the axis to −0.3 at the walls), in the Monte Carlo and in its continuum.
+- There the walk and its continuum DISAGREE: the wall layer is about a step thick (its
+  thickness L / 2 d_θ ≈ 0.9 L), beyond the leading-order continuum (strict xfail).
+- Settings the hopper cannot run are refused in one line.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from mcspot import config
+from mcspot.analysis.compare import compare, compare_field
+from mcspot.config import ConfigError
+from mcspot.geometries import hopper as hp, make_geometry
+from mcspot.io.results import read_result
+from mcspot.kernels.walk_hopper import fold_into_wedge, walk_hopper
+from helpers import pooled_run
+
+THRESHOLD = 1e-3 / 4
+
+
+def hopper(*assignments):
+    return make_geometry(config.load(assignments=["geometry.kind=hopper", *assignments]))
+
+
+def tilted_drift(geometry, tilt: float):
+    """Unit drift at the polar nodes of the geometry's own drift: d̂·θ̂ = tilt θ / θ_w
+    (0: purely radial, d̂ = r̂)."""
+    field, r0, t0, hr, ht = geometry.drift_nodes()
+    theta = (t0 + ht * np.arange(field.shape[1]))[None, :] + 0 * field[..., 0]
+    d_t = tilt * theta / geometry.half_angle
+    d_r = np.sqrt(1 - d_t ** 2)
+    out = np.stack([d_r * np.sin(theta) + d_t * np.cos(theta),
+                    d_r * np.cos(theta) - d_t * np.sin(theta)], axis=-1)
+    return np.ascontiguousarray(out), r0, t0, hr, ht
+
+
+def walk_fields(geometry, drift, realizations: int, spots: int):
+    """Per-realization spot density and grain u_r, u_θ from the kernel in ``drift``."""
+    g = geometry.grid
+    out = []
+    for k in range(realizations):
+        sums = np.zeros((*g.shape, 3))
+        exited, stuck, _ = walk_hopper(np.random.default_rng([15, k]), spots, geometry.step,
+                                       (geometry.half_angle, geometry.r_in, geometry.r_out),
+                                       drift, (g.x_lo, g.z_lo, g.hx, g.hz), sums, 100000)
+        assert exited == spots and stuck == 0
+        out.append(sums / (spots * g.bin_areas[..., None]) * np.array([1.0, -1.0, -1.0]))
+    return np.array(out)
+
+
+def continuum_of(geometry, drift, factor: int = 4):
+    fine = geometry.grid.refined(factor)
+    rho, jr, jt = hp.solve_wedge_fokker_planck(fine, drift, geometry.step, 1.0)
+    return [hp.coarsen_by_area(fine, v, factor) for v in (rho, -jr, -jt)]
+
+
+def test_fold_puts_every_point_inside_and_keeps_the_vectors_length():
+    g = hopper()
+    ex, eq = math.sin(g.half_angle), math.cos(g.half_angle)
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        x, q = rng.normal(0, 30, 2)
+        vx, vq = rng.normal(0, 1, 2)
+        fx, fq, wx, wq = fold_into_wedge(x, q, vx, vq, ex, eq, g.r_in)
+        r, theta = math.hypot(fx, fq), math.atan2(fx, fq)
+        assert abs(theta) <= g.half_angle + 1e-12 and r >= g.r_in - 1e-12
+        assert math.isclose(math.hypot(wx, wq), math.hypot(vx, vq), rel_tol=1e-12)
+        inside = abs(math.atan2(x, q)) <= g.half_angle and math.hypot(x, q) >= g.r_in
+        if inside:
+            assert (fx, fq, wx, wq) == (x, q, vx, vq)
+        elif abs(math.atan2(x, q)) <= g.half_angle:      # only the arc: along the ray
+            assert math.isclose(math.atan2(fx, fq), math.atan2(x, q), abs_tol=1e-12)
+            assert math.isclose(r, 2 * g.r_in - math.hypot(x, q), rel_tol=1e-12)
+
+
+def test_sector_continuum_carries_the_discharge_through_every_arc():
+    """The face fluxes conserve the discharge exactly; the bins' u_r (cell-centred, then
+    averaged over the bin) carries it to second order in the cell size."""
+    g = hopper()
+    errors = []
+    for factor in (2, 4, 8):
+        rho, ur, ut = continuum_of(g, g.drift_nodes(), factor)
+        assert np.all(rho > 0)
+        through = -(ur * g.grid.r[:, None] * g.grid.htheta).sum(axis=1)
+        errors.append(np.abs(through - 1.0).max())
+    assert errors[0] < 5e-3
+    assert 3.5 < errors[0] / errors[1] < 4.5 and 3.5 < errors[1] / errors[2] < 4.5, errors
+
+
+@pytest.fixture(scope="module")
+def radial_walk():
+    g = hopper()
+    return g, walk_fields(g, tilted_drift(g, 0.0), 8, 20000)
+
+
+def test_radial_drift_walk_agrees_with_its_continuum_and_is_radial_mass_flow(radial_walk):
+    g, fields = radial_walk
+    mask = g.comparison_mask(config.load(assignments=["geometry.kind=hopper"]).compare)
+    mean, sem = fields.mean(axis=0), fields.std(axis=0, ddof=1) / math.sqrt(len(fields))
+    right = continuum_of(g, tilted_drift(g, 0.0))
+    for k, name in enumerate(("spot_density", "velocity_r", "velocity_theta")):
+        f = compare_field(name, mean[..., k], sem[..., k], len(fields), right[k], mask,
+                          THRESHOLD)
+        assert f.agree, f
+    a = g.radial_flow(mean[..., 1], mean[..., 2])
+    assert -1.1 < a["ray_exponent_min"] and a["ray_exponent_max"] < -0.9, a
+    assert a["angle_ratio"] < 0.02, a
+    # power: a drift tilted toward the walls by 0.1 at the walls is a different continuum
+    wrong = continuum_of(g, tilted_drift(g, 0.1))
+    f = compare_field("spot_density", mean[..., 0], sem[..., 0], len(fields), wrong[0], mask,
+                      THRESHOLD)
+    assert not f.agree and f.p_value < 1e-10, f
+
+
+@pytest.fixture(scope="module")
+def jenike_smoke(tmp_path_factory):
+    """runs/hopper.toml's smoke size and seed (mcspot run runs/hopper.toml --quick)."""
+    cfg = config.load("runs/hopper.toml", quick=True, assignments=["run.workers=1"])
+    path = tmp_path_factory.mktemp("hopper") / "hopper.h5"
+    pooled_run(cfg, path)
+    return read_result(path)
+
+
+def test_seed_rule_in_jenikes_field_has_radial_streamlines_but_not_radial_mass_flow(
+        jenike_smoke):
+    c = compare(jenike_smoke)
+    for who in ("monte_carlo", "continuum"):
+        low, high = (c.analysis[f"ray_exponent_{end}_{who}"] for end in ("min", "max"))
+        assert low < -1.8 and high > -0.5, (who, low, high)     # walls fed, axis drained
+        assert c.analysis[f"angle_ratio_{who}"] < 0.1
+    # the radial drift's walk, at the same size, is radial mass flow (the contrast)
+    g = hopper()
+    fields = walk_fields(g, tilted_drift(g, 0.0), 6, 10000).mean(axis=0)
+    a = g.radial_flow(fields[..., 1], fields[..., 2])
+    assert a["ray_exponent_max"] - a["ray_exponent_min"] < 0.3, a
+
+
+@pytest.mark.xfail(strict=True, reason="the seed rule in Jenike's field concentrates the "
+                   "spots in wall layers about a step thick (L / 2 d_θ = 0.86 L), where the "
+                   "leading-order continuum does not hold (docs/physics.md §9.8)")
+def test_seed_rule_in_jenikes_field_agrees_with_its_continuum(jenike_smoke):
+    assert compare(jenike_smoke).agree
+
+
+@pytest.mark.parametrize("assignment, words", [
+    ("flow.stress=marched", "toward the apex"),
+    ("walk.rule=slipline", "slip-line rule there is not built yet"),
+    ("geometry.height=3", "deeper than two steps"),
+    ("material.wall_friction_angle=40", "must not exceed [material] friction_angle"),
+])
+def test_settings_the_hopper_cannot_run_are_refused_in_one_line(assignment, words):
+    with pytest.raises(ConfigError) as info:
+        config.load(assignments=["geometry.kind=hopper", assignment])
+    assert words in str(info.value) and "\n" not in str(info.value)
