@@ -84,7 +84,7 @@ def measure_walk(kind: str, walk, spots: int, repeats: int) -> dict:
         walk.rng_bound(np.random.default_rng(k), spots, steps["numba"])
         best["rng_bound"] = min(best["rng_bound"], time.perf_counter() - t)
     rates = {name: steps[name] / best[name] for name in best}
-    return {"geometry": kind, "rule": rule, "spots": spots,
+    return {"geometry": kind, "rule": rule, "variant": walk.variant, "spots": spots,
             "unit": "walk parts" if "walk_parts" in geometry.walk(
                 np.random.default_rng(0), 1).counters() else "spot-steps",
             "spot_steps_per_second": rates,
@@ -185,7 +185,9 @@ def format_bench(r: dict) -> str:
              f"best of {r['repeats']}"]
     for w in r["walks"]:
         rates = w["spot_steps_per_second"]
-        lines += [f"walk: {w['geometry']}, {w['rule']} rule, one core, {w['spots']} spots",
+        variant = f" ({w['variant']})" if w.get("variant") else ""
+        lines += [f"walk: {w['geometry']}{variant}, {w['rule']} rule, one core, {w['spots']} "
+                  f"spots",
                   f"  {'implementation':<34}{'M ' + w['unit'] + '/s':>15}  ratio",
                   f"  {'numba kernel':<34}{rates['numba'] / 1e6:>15.1f}  1",
                   f"  {'plain-NumPy reference':<34}{rates['numpy'] / 1e6:>15.1f}  "

@@ -195,12 +195,14 @@ class BenchWalk:
     defaults), spots as a fraction of the bench's spot count (so that walks take similar
     times), the plain-NumPy reference ``(geometry, rng, spots) -> work units`` (steps, or
     parts where steps are taken in parts; None: none), and the loop that draws the same
-    random numbers ``(rng, spots, work units) -> None``."""
+    random numbers ``(rng, spots, work units) -> None``; ``variant`` names what the
+    settings make of the geometry, for a geometry with several walks of one rule."""
     rule: str
     settings: tuple[str, ...]
     share: float
     reference: Callable | None
     rng_bound: Callable
+    variant: str = ""               # what the settings change, in words ("" : the default)
 
 
 @dataclass(frozen=True)

@@ -412,7 +412,8 @@ class Hopper(Geometry):
         return [save(fig, path)]
 
     def bench_walks(self) -> list:
-        return [BenchWalk("seed", (), 1.0, _numpy_walk, kernels_bench.draw_like_box_walk)]
+        return [BenchWalk("seed", (), 1.0, _numpy_walk, kernels_bench.draw_like_box_walk,
+                          "Jenike's radial MCP field")]
 
 
 # --- pieces the walk, the continuum and the checks share ----------------------------------

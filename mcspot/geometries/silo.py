@@ -20,16 +20,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import kernels, registry
+from ..kernels import walk_box_rule
 from ..config import Config, ConfigError, Setting, fmt, one_of, positive
 from ..physics import characteristics as chars, reference, tracers as tr
 from ..physics.continuum import (automatic_refinement, kinematic_velocity_z, segment_overlap,
                                  solve_box_fokker_planck)
 from ..physics.grid import Grid
 from ..physics.tracers import TracerRun, TracerSetup
-from ..physics.stress import StressField, bias_direction
+from ..physics.stress import StressField, bias_direction, slip_angle
 from ..plotting import LogNorm, beside, plt, profile_rows, sample_rows, save
 from .base import (FRICTION_ANGLE, TRACER_SETTINGS, BenchTracers, BenchWalk, Geometry,
-                   NuisanceBound, check_box, box_face_sums, check_seed_rule_only, check_tracers)
+                   NuisanceBound, check_backward_fraction, check_box, box_face_sums,
+                   check_tracers)
 
 DRIFTS = ("vertical", "mcp")
 _drift_rule, _drift_text = one_of(*DRIFTS)
@@ -37,6 +39,10 @@ _state_rule, _state_text = one_of(*chars.STATES)
 # the MCP march: intervals along each half-level (docs/physics.md §9.4: the wall stress
 # converges from n = 20 on)
 MCP_NODES = 40
+
+# the slip-line walk's parts per step at least: with n parts the vertical step variance is
+# (1 − 1/n) of a whole step's second moment, so the continuum's cells stay at Péclet < 1
+SLIPLINE_MIN_SUBSTEPS = 4
 
 # the largest |δ| the bottom layer accounts for: 25 % above the largest measured, 0.0258
 SOURCE_OFFSET_BOUND = 0.033
@@ -78,11 +84,14 @@ class RealizationSums:
     # ``content_change`` are 0
     crossings: dict | None = None
     content_change: np.ndarray | None = None
+    walk_parts: int | None = None       # a walk in parts (the slip-line rule's)
 
     def counters(self) -> dict[str, int]:
         """Whole-number tallies of the realization, summed over the ensemble."""
         out = {"spots": self.injected, "spots_exited": self.exited,
                "spots_stuck": self.stuck, "spot_steps": self.steps}
+        if self.walk_parts is not None:
+            out["walk_parts"] = self.walk_parts
         if self.tracers is not None:
             t = self.tracers
             out.update(tracers=len(t.exit_step), tracers_discharged=int((t.exit_step >= 0).sum()),
@@ -148,6 +157,9 @@ class Silo(Geometry):
     friction_angle: float = math.radians(30.0)          # radians
     wall_friction_angle: float = math.radians(15.0)     # radians
     state: str = "active"
+    rule: str = "seed"
+    backward: float = 0.0           # the slip-line rule's backward fraction
+    substeps: int = 1
 
     @property
     def FACE_FIELDS(self) -> dict[str, tuple[str, str, str]]:
@@ -181,10 +193,28 @@ class Silo(Geometry):
                               "sink there and stop at max_steps (docs/physics.md §9.7); "
                               "allowed with 'mcp': 'active'")
         check_box(c)
-        check_seed_rule_only(c, "the silo has no stress field for the slip-line rule yet")
-        if c.walk.substeps != 1:
-            raise ConfigError(f"[walk] substeps = {c.walk.substeps}: the silo walk takes whole "
-                              f"steps; allowed for kind 'silo': 1")
+        if c.walk.rule not in ("seed", "slipline"):
+            raise ConfigError(f"[walk] rule = {fmt(c.walk.rule)}: allowed for kind 'silo': "
+                              f"'seed', or 'slipline' with [flow] drift = 'mcp'")
+        if c.walk.rule == "slipline":
+            if c.flow.drift != "mcp":
+                raise ConfigError("[walk] rule = 'slipline': the slip-line rule walks along "
+                                  "the slip lines of a stress field; set [flow] drift = "
+                                  "'mcp' (the silo's Mohr-Coulomb field)")
+            if c.tracers.count or c.tracers.packing_fraction or c.flow.face_tally:
+                raise ConfigError("[walk] rule = 'slipline': the silo's slip-line walk has no "
+                                  "tracers and no face tally yet; set [tracers] count = 0, "
+                                  "packing_fraction = 0 and [flow] face_tally = false")
+        check_backward_fraction(c)
+        if c.walk.rule == "seed" and c.walk.substeps != 1:
+            raise ConfigError(f"[walk] substeps = {c.walk.substeps}: the silo's seed-rule walk "
+                              f"takes whole steps; allowed for kind 'silo' with rule 'seed': 1")
+        if c.walk.rule == "slipline" and c.walk.substeps < SLIPLINE_MIN_SUBSTEPS:
+            raise ConfigError(f"[walk] substeps = {c.walk.substeps}: the silo's slip-line walk "
+                              f"needs at least {SLIPLINE_MIN_SUBSTEPS} parts per step (in whole "
+                              f"steps the rule rises by the same height at every step where "
+                              f"the slip lines are uniform, so the continuum has no vertical "
+                              f"diffusion there; docs/physics.md §9.9)")
         check_tracers(c, g.width * g.height, f"{g.width:g} x {g.height:g} d silo",
                       "half the smaller of width and height", min(g.width, g.height) / 2)
 
@@ -199,7 +229,8 @@ class Silo(Geometry):
                    cfg.walk.max_steps, Grid.covering(-half, half, 0.0, g.height, cfg.grid.spacing),
                    setup, cfg.flow.face_tally, cfg.flow.drift,
                    math.radians(cfg.material.friction_angle),
-                   math.radians(cfg.material.wall_friction_angle), cfg.material.state)
+                   math.radians(cfg.material.wall_friction_angle), cfg.material.state,
+                   cfg.walk.rule, cfg.walk.backward_fraction, cfg.walk.substeps)
 
     @classmethod
     def continuum_cells(cls, cfg, geometry) -> int:
@@ -213,8 +244,9 @@ class Silo(Geometry):
         return min(cfg.walk.max_steps, math.ceil(2 * cfg.geometry.height / cfg.spot.step))
 
     def describe(self) -> str:
+        rule = "seed rule" if self.rule == "seed" else "slip-line rule"
         text = (f"silo {self.width:g} x {self.height:g} d, orifice "
-                f"{self.orifice_hi - self.orifice_lo:g} d, L = {self.step:g} d, seed rule")
+                f"{self.orifice_hi - self.orifice_lo:g} d, L = {self.step:g} d, {rule}")
         if self.drift == "mcp":
             text += (f", MCP drift ({self.state}, phi = {math.degrees(self.friction_angle):g}"
                      f" deg, phi_w = {math.degrees(self.wall_friction_angle):g} deg)")
@@ -252,6 +284,8 @@ class Silo(Geometry):
         crossings."""
         tally = self.face_tally if tally is None else tally
         sums = np.zeros((*self.grid.shape, 3))
+        if self.rule == "slipline":
+            return self._walk_slipline(rng, n_spots, sums)
         field, fx0, fz0, fhx, fhz = self.drift_field()
         g = self.grid
         shapes = ((g.nx + 1, g.nz), (g.nx, g.nz + 1), g.shape)     # x faces, z faces, bins
@@ -267,6 +301,24 @@ class Silo(Geometry):
         run = TracerRun(samples, state[2], tsums, updates) if self.tracers else None
         return RealizationSums(sums[..., 0], sums[..., 1], sums[..., 2], n_spots, exited,
                                stuck, steps, run, *box_face_sums(faces, tally))
+
+    def _walk_slipline(self, rng, n_spots, sums) -> RealizationSums:
+        """The slip-line rule along the Mohr-Coulomb field's slip lines (no tracers, no
+        face tally: ``check``)."""
+        g = self.grid
+        exited, stuck, parts = walk_box_rule.walk_box_table(
+            rng, n_spots, self.step, self.backward, self.substeps, kernels.SLIPLINE_RULE,
+            kernels.SiloBox(self.x_left, self.x_right, 0.0, self.height, self.orifice_lo,
+                            self.orifice_hi),
+            self.step_table(), kernels.Bins(g.x_lo, g.z_lo, g.hx, g.hz), sums, self.max_steps)
+        return RealizationSums(sums[..., 0], sums[..., 1], sums[..., 2], n_spots, exited,
+                               stuck, parts // self.substeps, walk_parts=parts)
+
+    def step_table(self):
+        """The slip-line rule's step parameters on the MCP drift's nodes, as
+        ``walk_box_rule`` reads them: (values, x0, z0, hx, hz)."""
+        return _mcp_table_cached(self.width, self.height, self.grid.hx, self.grid.hz,
+                                 self.friction_angle, self.wall_friction_angle, self.state)
 
     def _tracer_state(self, rng, n_spots):
         """The kernel's tracer arguments (``tracers.no_tracers()`` when there are none)."""
@@ -344,10 +396,16 @@ class Silo(Geometry):
 
     def _continuum_on(self, factor: int, coarsen: bool = True) -> dict[str, np.ndarray]:
         fine = self.grid.refined(factor)
-        field, fx0, fz0, fhx, fhz = self.drift_field()
         xs, zs = np.meshgrid(fine.x, fine.z, indexing="ij")
-        moments = kernels.seed_rule_moment_field(field, fx0, fz0, fhx, fhz, self.step,
-                                                 xs.ravel(), zs.ravel()).reshape(*fine.shape, 5)
+        if self.rule == "slipline":
+            moments = walk_box_rule.table_moment_field(
+                *self.step_table(), kernels.SLIPLINE_RULE, self.step, self.backward,
+                self.substeps, xs.ravel(), zs.ravel()).reshape(*fine.shape, 5)
+        else:
+            field, fx0, fz0, fhx, fhz = self.drift_field()
+            moments = kernels.seed_rule_moment_field(field, fx0, fz0, fhx, fhz, self.step,
+                                                     xs.ravel(),
+                                                     zs.ravel()).reshape(*fine.shape, 5)
         source = self.discharge * segment_overlap(fine.x_edges, self.orifice_lo, self.orifice_hi) \
             / (self.orifice_hi - self.orifice_lo)
         sol = solve_box_fokker_planck(fine, moments, source)
@@ -519,7 +577,11 @@ class Silo(Geometry):
         return save(fig, path)
 
     def bench_walks(self) -> list[BenchWalk]:
-        return [BenchWalk("seed", (), 1.0, _numpy_walk, _draws)]
+        mcp = ("flow.drift=mcp",)
+        return [BenchWalk("seed", (), 1.0, _numpy_walk, _draws),
+                BenchWalk("seed", mcp, 1.0, _numpy_walk, _draws, "MCP field"),
+                BenchWalk("slipline", (*mcp, "walk.substeps=16"), 0.25, _numpy_table_walk,
+                          _draws_slipline, "MCP field, 16 parts per step")]
 
     def bench_tracers(self) -> BenchTracers:
         # the default silo full of tracer grains; the bench's 4000 spots drain a seventh
@@ -547,6 +609,44 @@ def _mcp_drift_cached(width, height, hx, hz, phi, phi_w, state):
     return _CACHE[key]
 
 
+def _mcp_table_cached(width, height, hx, hz, phi, phi_w, state):
+    key = ("table", width, height, hx, hz, phi, phi_w, state)
+    if key not in _CACHE:
+        _CACHE[key] = mcp_slipline_table(_march(width, height, phi, phi_w, state), width,
+                                         height, hx, hz)
+    return _CACHE[key]
+
+
+def _mcp_nodes(field: chars.CharacteristicField, width: float, height: float, hx: float,
+               hz: float):
+    """ψ and the bias b = ∇P + γ ẑ on nodes covering the silo at spacings close to
+    (hx, hz): (ψ, b, x0, z0, dx, dz) (``mcp_drift_nodes``)."""
+    nx = max(2, round(width / hx)) + 1
+    nz = max(2, round(height / hz)) + 1
+    dx, dz = width / (nx - 1), height / (nz - 1)
+    grid = Grid(-width / 2 - dx / 2, width / 2 + dx / 2, -dz / 2, height + dz / 2, nx, nz)
+    xs, zs = np.meshgrid(grid.x, grid.z, indexing="ij")
+    pressure, psi = field.sample(xs, zs)
+    if not (np.all(np.isfinite(pressure)) and np.all(np.isfinite(psi))):
+        raise ValueError("the marched field does not cover the silo's nodes")
+    stress = StressField(grid, field.material.friction_angle, pressure, psi)
+    return psi, bias_direction(stress, (0.0, -field.material.gamma)), -width / 2, 0.0, dx, dz
+
+
+def mcp_slipline_table(field: chars.CharacteristicField, width: float, height: float,
+                       hx: float, hz: float):
+    """The slip-line rule's step parameters (α̂, β̂ turned along the bias, p_α:
+    ``kernels.slipline_choice``) on the nodes of ``mcp_drift_nodes``, as (values, x0, z0,
+    hx, hz)."""
+    psi, bias, x0, z0, dx, dz = _mcp_nodes(field, width, height, hx, hz)
+    eps = slip_angle(field.material.friction_angle)
+    out = np.empty((*psi.shape, 5))
+    for i in range(psi.shape[0]):
+        for j in range(psi.shape[1]):
+            out[i, j] = kernels.slipline_choice(psi[i, j], eps, bias[i, j, 0], bias[i, j, 1])
+    return out, x0, z0, dx, dz
+
+
 def mcp_drift_nodes(field: chars.CharacteristicField, width: float, height: float,
                     hx: float, hz: float):
     """The seed-rule drift d̂ ∝ (σ/P) b of a marched Mohr-Coulomb field on nodes covering
@@ -557,17 +657,8 @@ def mcp_drift_nodes(field: chars.CharacteristicField, width: float, height: floa
     ∇P by central differences on the nodes (one-sided at the walls, the bottom and the
     top). The march runs to the bottom (z = 0), so every node has a field: the bottom and
     the orifice are not imposed on it (the march cannot; §9.6, §9.7)."""
-    nx = max(2, round(width / hx)) + 1
-    nz = max(2, round(height / hz)) + 1
-    dx, dz = width / (nx - 1), height / (nz - 1)
-    # a grid whose bin centres are the nodes, for ``bias_direction``
-    grid = Grid(-width / 2 - dx / 2, width / 2 + dx / 2, -dz / 2, height + dz / 2, nx, nz)
-    xs, zs = np.meshgrid(grid.x, grid.z, indexing="ij")
-    pressure, psi = field.sample(xs, zs)
-    if not (np.all(np.isfinite(pressure)) and np.all(np.isfinite(psi))):
-        raise ValueError("the marched field does not cover the silo's nodes")
-    stress = StressField(grid, field.material.friction_angle, pressure, psi)
-    bias = bias_direction(stress, (0.0, -field.material.gamma))
+    psi, bias, x0, z0, dx, dz = _mcp_nodes(field, width, height, hx, hz)
+    nx, nz = psi.shape
     s = field.material.sin_phi
     out = np.empty((nx, nz, 2))
     for i in range(nx):
@@ -578,12 +669,30 @@ def mcp_drift_nodes(field: chars.CharacteristicField, width: float, height: floa
 
 
 def _numpy_walk(geometry: Silo, rng, spots) -> int:
-    """The plain-NumPy silo walk (``physics.reference``): its spot steps."""
+    """The plain-NumPy silo walk (``physics.reference``), the seed rule in the configured
+    drift: its spot steps."""
+    field = geometry.drift_field() if geometry.drift == "mcp" else None
     out = reference.walk_box_seed_rule(rng, spots, geometry.step, (0.0, 1.0), geometry.x_left,
                                        geometry.x_right, 0.0, geometry.height,
                                        geometry.orifice_lo, geometry.orifice_hi, geometry.grid,
-                                       geometry.max_steps)
+                                       geometry.max_steps, drift_field=field)
     return out[5]
+
+
+def _numpy_table_walk(geometry: Silo, rng, spots) -> int:
+    """The plain-NumPy slip-line walk in the MCP field (``physics.reference``): its parts."""
+    out = reference.walk_box_table(rng, spots, geometry.step, geometry.backward,
+                                   geometry.substeps, False,
+                                   (geometry.x_left, geometry.x_right, 0.0, geometry.height,
+                                    geometry.orifice_lo, geometry.orifice_hi),
+                                   geometry.step_table(), geometry.grid, geometry.max_steps)
+    return out[5]
+
+
+def _draws_slipline(rng, spots, parts) -> None:
+    """What the slip-line table walk draws: two uniforms per spot and per part."""
+    kernels.bench.draw_like_box_walk(rng, 2 * spots, 0)
+    kernels.bench.draw_like_annulus_walk(rng, parts, False)
 
 
 def _draws(rng, spots, work) -> None:

@@ -14,6 +14,28 @@ SEED_RULE = 0
 SLIPLINE_RULE = 1
 
 
+@inline_kernel
+def bilinear_cell(x0, z0, hx, hz, nfx, nfz, x, z):
+    """The cell (i, j) of a node table (nfx × nfz nodes from (x0, z0), spacings hx, hz)
+    holding (x, z), clamped to the table, and the four nodes' bilinear weights:
+    (i, j, w00, w10, w01, w11)."""
+    fx = (x - x0) / hx
+    fz = (z - z0) / hz
+    if fx < 0.0:
+        fx = 0.0
+    elif fx > nfx - 1.0:
+        fx = nfx - 1.0
+    if fz < 0.0:
+        fz = 0.0
+    elif fz > nfz - 1.0:
+        fz = nfz - 1.0
+    i = min(int(fx), nfx - 2)
+    j = min(int(fz), nfz - 2)
+    tx = fx - i
+    tz = fz - j
+    return i, j, (1.0 - tx) * (1.0 - tz), tx * (1.0 - tz), (1.0 - tx) * tz, tx * tz
+
+
 @kernel
 def drift_direction(field, x0, z0, hx, hz, x, z):
     """Unit drift direction d̂ at (x, z): bilinear interpolation of ``field``, normalised.
@@ -31,24 +53,7 @@ def drift_direction(field, x0, z0, hx, hz, x, z):
             return np.sign(dx), np.sign(dz)
         norm = np.sqrt(dx * dx + dz * dz)
         return dx / norm, dz / norm
-    fx = (x - x0) / hx
-    fz = (z - z0) / hz
-    if fx < 0.0:
-        fx = 0.0
-    elif fx > nfx - 1.0:
-        fx = nfx - 1.0
-    if fz < 0.0:
-        fz = 0.0
-    elif fz > nfz - 1.0:
-        fz = nfz - 1.0
-    i = min(int(fx), nfx - 2)
-    j = min(int(fz), nfz - 2)
-    tx = fx - i
-    tz = fz - j
-    w00 = (1.0 - tx) * (1.0 - tz)
-    w10 = tx * (1.0 - tz)
-    w01 = (1.0 - tx) * tz
-    w11 = tx * tz
+    i, j, w00, w10, w01, w11 = bilinear_cell(x0, z0, hx, hz, nfx, nfz, x, z)
     dx = w00 * field[i, j, 0] + w10 * field[i + 1, j, 0] + w01 * field[i, j + 1, 0] + w11 * field[i + 1, j + 1, 0]
     dz = w00 * field[i, j, 1] + w10 * field[i + 1, j, 1] + w01 * field[i, j + 1, 1] + w11 * field[i + 1, j + 1, 1]
     norm = np.sqrt(dx * dx + dz * dz)

@@ -43,12 +43,12 @@ def solve_box_fokker_planck(grid: Grid, moments: np.ndarray, bottom_source: np.n
     absorbing (ρ = 0) top.
 
     ``moments[ix, iz]`` = (m_x, m_z, C_xx, C_xz, C_zz) of the step at each cell centre.
-    The cross term C_xz is not discretised and must vanish (true of the seed rule).
+    A cross term D_xz = C_xz / 2 (the slip-line rule's) adds −∂_z(D_xz ρ) to the x faces'
+    flux and −∂_x(D_xz ρ) to the z faces', central differences over the four cells around
+    each face (``_cross_diffusion``); the seed rule has none, and then nothing is added.
     """
     nx, nz = grid.shape
     hx, hz = grid.hx, grid.hz
-    if np.any(moments[..., 3] != 0.0):
-        raise NotImplementedError("solve_box_fokker_planck: off-diagonal step covariance")
     mx, mz = moments[..., 0], moments[..., 1]
     dxx, dzz = 0.5 * moments[..., 2], 0.5 * moments[..., 4]
     index = np.arange(nx * nz).reshape(nx, nz)
@@ -65,6 +65,15 @@ def solve_box_fokker_planck(grid: Grid, moments: np.ndarray, bottom_source: np.n
     rows.append(top)
     cols.append(top)
     vals.append(2.0 * dzz[:, -1] / hz * hx)
+    dxz = 0.5 * moments[..., 3]
+    cross = np.any(dxz != 0.0)
+    if cross:
+        for axis, area, spacing in ((0, hz, hz), (1, hx, hx)):
+            p, e, k, c = _cross_diffusion(dxz, axis, spacing)
+            for cell, sign in ((p, 1.0), (e, -1.0)):      # leaves p, enters e
+                rows.append(np.repeat(cell, k.shape[1]))
+                cols.append(k.ravel())
+                vals.append((sign * area * c).ravel())
 
     a = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(nx * nz, nx * nz))
@@ -78,9 +87,41 @@ def solve_box_fokker_planck(grid: Grid, moments: np.ndarray, bottom_source: np.n
     fz = np.zeros((nx, nz + 1))
     m_face = 0.5 * (mz[:, :-1] + mz[:, 1:])
     fz[:, 1:-1] = m_face * 0.5 * (rho[:, :-1] + rho[:, 1:]) - (dzz[:, 1:] * rho[:, 1:] - dzz[:, :-1] * rho[:, :-1]) / hz
+    if cross:
+        _, _, k, c = _cross_diffusion(dxz, 0, hz)
+        fx[1:-1, :] += (c * rho.ravel()[k]).sum(axis=1).reshape(nx - 1, nz)
+        _, _, k, c = _cross_diffusion(dxz, 1, hx)
+        fz[:, 1:-1] += (c * rho.ravel()[k]).sum(axis=1).reshape(nz - 1, nx).T
     fz[:, 0] = bottom_source / hx
     fz[:, -1] = 2.0 * dzz[:, -1] * rho[:, -1] / hz
     return ContinuumSolution(grid, rho, 0.5 * (fx[:-1] + fx[1:]), 0.5 * (fz[:, :-1] + fz[:, 1:]))
+
+
+def _cross_diffusion(dxz: np.ndarray, axis: int, h: float):
+    """The cross-diffusion part of the interior faces' flux densities normal to ``axis``
+    (0: the x faces, 1: the z faces), as (cell before, cell after, cells k, coefficients
+    c): flux = Σ c ρ[k] over the four cells around the face, −∂(D_xz ρ) along the other
+    axis by central differences (its spacing ``h``), the two cells' mean. Beyond the walls
+    and the bottom the mirror image has −D_xz ρ (a mirror flips D_xz); beyond the top the
+    absorbing surface's odd image −D_xz ρ too (ρ = 0 on it). Cells in flat (C-order)
+    indices of the (nx, nz) grid."""
+    nx, nz = dxz.shape
+    index = np.arange(nx * nz).reshape(nx, nz)
+    if axis == 1:                       # the z faces: swap the roles of x and z
+        p, e, k, c = _cross_diffusion(dxz.T, 0, h)
+        swapped = index.T.ravel()
+        return swapped[p], swapped[e], swapped[k], c
+    i, j = np.meshgrid(np.arange(nx - 1), np.arange(nz), indexing="ij")
+    i, j = i.ravel(), j.ravel()
+    cells, coefs = [], []
+    for di in (0, 1):
+        for dj, sign in ((1, -1.0), (-1, 1.0)):
+            jj = j + dj
+            parity = np.where((jj < 0) | (jj >= nz), -1.0, 1.0)
+            jj = np.clip(jj, 0, nz - 1)
+            cells.append(index[i + di, jj])
+            coefs.append(sign * parity * dxz[i + di, jj] / (4.0 * h))
+    return index[i, j], index[i + 1, j], np.stack(cells, axis=1), np.stack(coefs, axis=1)
 
 
 def solve_closed_box_fokker_planck(grid: Grid, moments: np.ndarray) -> ContinuumSolution:

@@ -1,5 +1,6 @@
 """Plain-NumPy references: the seed-rule box walk (all live spots advance together), the
-annulus walk, and the tracer update.
+box walk from a table of either rule's step parameters, the annulus walk, and the tracer
+update.
 
 Same physics and estimators as ``kernels.walk_box_seed_rule`` (midpoint crediting, folded
 reflections, absorbing top) but written with whole-array NumPy operations. It serves as the
@@ -18,10 +19,37 @@ def reflect_into(y, lo, hi):
     return np.where(inside, lo + t, lo + 2.0 * width - t), np.where(inside, 1.0, -1.0)
 
 
+def _box_credit_and_advance(x, z, sx, sz, weight, sums, box, grid):
+    """Credit the steps (sx, sz) at their folded midpoints (``weight`` of occupancy each)
+    to ``sums`` = (occupancy, flux_x, flux_z), flat over ``grid``, and fold the ends into
+    the box (x_left, x_right, z_bottom, z_top): (x, z, still inside)."""
+    x_left, x_right, z_bottom, z_top = box
+    occupancy, flux_x, flux_z = sums
+    nx, nz = grid.shape
+    mx, px = reflect_into(x + 0.5 * sx, x_left, x_right)
+    mz = z + 0.5 * sz
+    pz = np.where(mz < z_bottom, -1.0, 1.0)
+    mz = np.where(mz < z_bottom, 2.0 * z_bottom - mz, mz)
+    credited = mz < z_top
+    ix = np.clip(np.floor((mx - grid.x_lo) / grid.hx).astype(np.int64), 0, nx - 1)
+    iz = np.clip(np.floor((mz - grid.z_lo) / grid.hz).astype(np.int64), 0, nz - 1)
+    flat = (ix * nz + iz)[credited]
+    occupancy += np.bincount(flat, weights=np.broadcast_to(weight, x.shape)[credited],
+                             minlength=nx * nz)
+    flux_x += np.bincount(flat, weights=(px * sx)[credited], minlength=nx * nz)
+    flux_z += np.bincount(flat, weights=(pz * sz)[credited], minlength=nx * nz)
+    x, _ = reflect_into(x + sx, x_left, x_right)
+    z = z + sz
+    z = np.where(z < z_bottom, 2.0 * z_bottom - z, z)
+    return x, z, z < z_top
+
+
 def walk_box_seed_rule(rng, n_spots, step, drift, x_left, x_right, z_bottom, z_top,
-                       inject_lo, inject_hi, grid, max_steps):
-    """Constant drift direction ``drift`` = (d_x, d_z). Returns (occupancy, flux_x, flux_z,
-    exited, stuck, steps) on ``grid`` (an ``mcspot.grid.Grid``)."""
+                       inject_lo, inject_hi, grid, max_steps, drift_field=None):
+    """Constant drift direction ``drift`` = (d_x, d_z), or, with ``drift_field`` = (field,
+    x0, z0, hx, hz), the drift looked up as ``kernels.steps.drift_direction`` does
+    (bilinear, normalised). Returns (occupancy, flux_x, flux_z, exited, stuck, steps) on
+    ``grid`` (an ``mcspot.grid.Grid``)."""
     nx, nz = grid.shape
     occupancy, flux_x, flux_z = (np.zeros(nx * nz) for _ in range(3))
     x = inject_lo + (inject_hi - inject_lo) * rng.random(n_spots)
@@ -31,29 +59,77 @@ def walk_box_seed_rule(rng, n_spots, step, drift, x_left, x_right, z_bottom, z_t
         if x.size == 0:
             break
         xi = rng.standard_normal((2, x.size))
+        if drift_field is not None:
+            field, fx0, fz0, fhx, fhz = drift_field
+            d = _bilinear_rows(field, fx0, fz0, fhx, fhz, x, z)
+            d = d / np.linalg.norm(d, axis=1)[:, None]
+            drift = (d[:, 0], d[:, 1])
         sx = step * (drift[0] + xi[0])
         sz = step * (drift[1] + xi[1])
         steps += x.size
-        mx, px = reflect_into(x + 0.5 * sx, x_left, x_right)
-        mz = z + 0.5 * sz
-        pz = np.where(mz < z_bottom, -1.0, 1.0)
-        mz = np.where(mz < z_bottom, 2.0 * z_bottom - mz, mz)
-        credited = mz < z_top
-        ix = np.clip(np.floor((mx - grid.x_lo) / grid.hx).astype(np.int64), 0, nx - 1)
-        iz = np.clip(np.floor((mz - grid.z_lo) / grid.hz).astype(np.int64), 0, nz - 1)
-        flat = (ix * nz + iz)[credited]
-        occupancy += np.bincount(flat, minlength=nx * nz)
-        flux_x += np.bincount(flat, weights=(px * sx)[credited], minlength=nx * nz)
-        flux_z += np.bincount(flat, weights=(pz * sz)[credited], minlength=nx * nz)
-        x, _ = reflect_into(x + sx, x_left, x_right)
-        z = z + sz
-        z = np.where(z < z_bottom, 2.0 * z_bottom - z, z)
-        alive = z < z_top
+        x, z, alive = _box_credit_and_advance(x, z, sx, sz, 1.0, (occupancy, flux_x, flux_z),
+                                              (x_left, x_right, z_bottom, z_top), grid)
         exited += int(np.count_nonzero(~alive))
         x, z = x[alive], z[alive]
     shape = grid.shape
     return (occupancy.reshape(shape), flux_x.reshape(shape), flux_z.reshape(shape),
             exited, int(x.size), steps)
+
+
+def _bilinear_rows(values, x0, z0, hx, hz, x, z):
+    """``kernels.walk_box_rule.table_row_at`` for arrays of points: rows (len(x), k) of a
+    node table values[i, j, :k]."""
+    fx = np.clip((x - x0) / hx, 0.0, values.shape[0] - 1.0)
+    fz = np.clip((z - z0) / hz, 0.0, values.shape[1] - 1.0)
+    i = np.minimum(fx.astype(np.int64), values.shape[0] - 2)
+    j = np.minimum(fz.astype(np.int64), values.shape[1] - 2)
+    tx, tz = (fx - i)[:, None], (fz - j)[:, None]
+    return ((1 - tx) * (1 - tz) * values[i, j] + tx * (1 - tz) * values[i + 1, j]
+            + (1 - tx) * tz * values[i, j + 1] + tx * tz * values[i + 1, j + 1])
+
+
+def walk_box_table(rng, n_spots, step, backward, substeps, seed_rule, box, table, grid,
+                   max_steps):
+    """``kernels.walk_box_rule.walk_box_table`` with whole-array operations (the seed rule
+    when ``seed_rule``, else the slip-line rule): the same parts, first fraction, folds and
+    credits. ``box`` = (x_left, x_right, z_bottom, z_top, inject_lo, inject_hi), ``table``
+    = (values, x0, z0, hx, hz). Returns (occupancy, flux_x, flux_z, exited, stuck, parts)."""
+    x_left, x_right, z_bottom, z_top, inject_lo, inject_hi = box
+    values, x0, z0, hx, hz = table
+    root = np.sqrt(substeps)
+    part = step / root
+    back = 0.5 * (1.0 - (1.0 - 2.0 * backward) / root)
+    nx, nz = grid.shape
+    occupancy, flux_x, flux_z = (np.zeros(nx * nz) for _ in range(3))
+    x = inject_lo + (inject_hi - inject_lo) * rng.random(n_spots)
+    z = np.full(n_spots, float(z_bottom))
+    scale = rng.random(n_spots)             # the first part's fraction
+    exited = parts = 0
+    for _ in range(max_steps * substeps):
+        if x.size == 0:
+            break
+        row = _bilinear_rows(values, x0, z0, hx, hz, x, z)
+        if seed_rule:
+            xi = rng.standard_normal((2, x.size))
+            sx = part * (row[:, 0] / root + xi[0])
+            sz = part * (row[:, 1] / root + xi[1])
+        else:
+            line, sense = rng.random((2, x.size))
+            sign = np.where(sense < back, -part, part)
+            alpha = line < row[:, 4]
+            sx = sign * np.where(alpha, row[:, 0], row[:, 2])
+            sz = sign * np.where(alpha, row[:, 1], row[:, 3])
+        weight = scale / substeps
+        sx, sz = sx * scale, sz * scale
+        scale = np.ones_like(scale)
+        parts += x.size
+        x, z, alive = _box_credit_and_advance(x, z, sx, sz, weight, (occupancy, flux_x, flux_z),
+                                              (x_left, x_right, z_bottom, z_top), grid)
+        exited += int(np.count_nonzero(~alive))
+        x, z, scale = x[alive], z[alive], scale[alive]
+    shape = grid.shape
+    return (occupancy.reshape(shape), flux_x.reshape(shape), flux_z.reshape(shape),
+            exited, int(x.size), parts)
 
 
 def walk_annulus(rng, rule, x, y, burn_in, steps, substeps, step, backward, r_in, r_out,

@@ -12,14 +12,18 @@ def test_bench_json_is_complete_and_consistent(run_cli):
                    "2", "--dask")
     assert proc.returncode == 0, proc.stderr
     r = json.loads(proc.stdout)
-    walks = {(w["geometry"], w["rule"]): w for w in r["walks"]}
-    assert set(walks) == {("silo", "seed"), ("couette", "seed"), ("couette", "slipline"),
-                          ("couette", "fluidity"), ("linear_split_bottom", "seed"),
-                          ("split_bottom", "seed"), ("split_bottom", "fluidity"),
-                          ("hopper", "seed")}
-    assert walks[("split_bottom", "fluidity")]["unit"] == "spot-steps"
-    assert walks[("silo", "seed")]["unit"] == "spot-steps"
-    assert walks[("couette", "slipline")]["unit"] == "walk parts"
+    walks = {(w["geometry"], w["rule"], w["variant"]): w for w in r["walks"]}
+    mcp = "MCP field"
+    assert set(walks) == {("silo", "seed", ""), ("silo", "seed", mcp),
+                          ("silo", "slipline", mcp + ", 16 parts per step"),
+                          ("couette", "seed", ""), ("couette", "slipline", ""),
+                          ("couette", "fluidity", ""), ("linear_split_bottom", "seed", ""),
+                          ("split_bottom", "seed", ""), ("split_bottom", "fluidity", ""),
+                          ("hopper", "seed", "Jenike's radial MCP field")}
+    assert walks[("split_bottom", "fluidity", "")]["unit"] == "spot-steps"
+    assert walks[("silo", "seed", "")]["unit"] == "spot-steps"
+    assert walks[("couette", "slipline", "")]["unit"] == "walk parts"
+    assert walks[("silo", "slipline", mcp + ", 16 parts per step")]["unit"] == "walk parts"
     for walk in walks.values():
         rates = walk["spot_steps_per_second"]
         assert set(rates) == {"numba", "numpy", "rng_bound"}

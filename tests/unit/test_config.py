@@ -38,7 +38,7 @@ def test_config_round_trips_through_json():
     ("spot.stepp=3", ["[spot] stepp", "unknown key", "step"]),
     ("spots.step=3", ["[spots]", "unknown section"]),
     ("geometry.kind=funnel", ["[geometry] kind = 'funnel'", "'silo'"]),
-    ("walk.rule=slipline", ["[walk] rule = 'slipline'", "'seed'"]),
+    ("walk.rule=slipline", ["[walk] rule = 'slipline'", "'mcp'"]),
     ("spot.step=40", ["[spot] step = 40", "half"]),
     ("grid.spacing=100", ["[grid] spacing = 100", "must not exceed"]),
     ("compare.significance=1.5", ["[compare] significance = 1.5", "(0, 1)"]),

@@ -70,13 +70,36 @@ def test_source_is_normalised():
     assert np.all(overlap >= 0) and np.all(overlap <= 1.5 + 1e-12)
 
 
-def test_solver_rejects_cross_diffusion():
-    grid = Grid(0, 1, 0, 1, 2, 2)
-    moments = np.zeros((2, 2, 5))
-    moments[..., 2] = moments[..., 4] = 1.0
-    moments[..., 3] = 0.1
-    with pytest.raises(NotImplementedError):
-        solve_box_fokker_planck(grid, moments, np.zeros(2))
+def cross_diffusion_moment_shift(cross: float, h: float, solve_cross: bool = True):
+    """A plume from a narrow source in a wide box: m = ẑ, C = [[1, c], [c, 1]]. Far from the
+    walls, ∂_x J_x + ∂_z J_z = 0 gives d/dz ∫ x J_z dx = ∫ J_x dx = −D_xz d/dz ∫ ρ dx, so
+    between two heights ΔM = −D_xz ΔN: (ΔM, −D_xz ΔN), heights 3 d and 7.5 d (ρ falls
+    toward the absorbing top at 8 d)."""
+    nx, nz = int(60 / h), int(8 / h)
+    grid = Grid(-30, 30, 0, 8, nx, nz)
+    moments = np.zeros((nx, nz, 5))
+    moments[..., 1] = moments[..., 2] = moments[..., 4] = 1.0
+    moments[..., 3] = cross if solve_cross else 0.0
+    source = np.exp(-grid.x ** 2 / 2)
+    sol = solve_box_fokker_planck(grid, moments, source / source.sum())
+    n = sol.density.sum(axis=0) * grid.hx
+    m = (grid.x[:, None] * sol.flux_z).sum(axis=0) * grid.hx
+    i, j = np.argmin(abs(grid.z - 3.0)), np.argmin(abs(grid.z - 7.5))
+    top = (sol.density[:, -1] / grid.hz).sum() * grid.hx      # 2 D_zz ρ / hz, D_zz = 1/2
+    return m[j] - m[i], -0.5 * cross * (n[j] - n[i]), top
+
+
+def test_solver_cross_diffusion_shifts_the_flux_centroid_as_derived():
+    errors = []
+    for h in (0.2, 0.1, 0.05):
+        shift, expected, top = cross_diffusion_moment_shift(0.4, h)
+        assert abs(top - 1.0) < 1e-12                # conservative: the source leaves the top
+        errors.append(abs(shift - expected))
+        assert abs(shift - expected) < 0.05 * abs(expected)
+    assert errors[0] / errors[1] > 3 and errors[1] / errors[2] > 3, errors   # second order
+    # power: without the cross term the centroid does not move
+    shift, expected, _ = cross_diffusion_moment_shift(0.4, 0.1, solve_cross=False)
+    assert abs(shift) < 1e-12 and abs(expected) > 0.05
 
 
 def test_nuisance_response_is_the_derivative(small_cfg):
