@@ -32,16 +32,20 @@ import scipy.sparse.linalg as spla
 from .. import registry
 from ..config import Config, ConfigError, Setting, fmt, one_of, positive
 from ..kernels import bench as kernels_bench
+from ..kernels import SEED_RULE, SLIPLINE_RULE, slipline_choice
 from ..kernels.steps import drift_direction, mcp_drift_direction
+from ..kernels.walk_box_rule import table_moment_field
 from ..kernels.walk_hopper import walk_hopper
-from ..physics import characteristics as chars, radial_stress
+from ..physics.stress import slip_angle
+from ..physics import characteristics as chars, radial_stress, reference
 from ..physics.continuum import _couple
 from ..physics.grid import Grid
 from ..plotting import plt, save
-from .base import FRICTION_ANGLE, BenchWalk, Geometry
-from .silo import Silo
+from .base import FRICTION_ANGLE, BenchWalk, Geometry, check_backward_fraction
+from .silo import SLIPLINE_MIN_SUBSTEPS as Silo_MIN_SUBSTEPS, Silo
 
 STRESS_FIELDS = ("marched", "radial")
+RULES = {"seed": SEED_RULE, "slipline": SLIPLINE_RULE}
 _stress_rule, _stress_text = one_of(*STRESS_FIELDS)
 _state_rule, _state_text = one_of(*chars.STATES)
 # the march's intervals along each half-arc (docs/physics.md §9.5: the cycle means
@@ -67,10 +71,14 @@ class HopperSums:
     exited: int
     stuck: int
     steps: int
+    walk_parts: int | None = None       # a walk in parts (the slip-line rule's)
 
     def counters(self) -> dict[str, int]:
-        return {"spots": self.injected, "spots_exited": self.exited,
-                "spots_stuck": self.stuck, "spot_steps": self.steps}
+        out = {"spots": self.injected, "spots_exited": self.exited,
+               "spots_stuck": self.stuck, "spot_steps": self.steps}
+        if self.walk_parts is not None:
+            out["walk_parts"] = self.walk_parts
+        return out
 
 
 @registry.register
@@ -130,6 +138,9 @@ class Hopper(Geometry):
     state: str = "passive"
     exclude_bottom: float = 5.0     # [compare], in L: the rows ``radial_flow`` reads
     exclude_top: float = 4.0
+    rule: str = "seed"
+    backward: float = 0.0           # the slip-line rule's backward fraction
+    substeps: int = 1
 
     # --- the shape --------------------------------------------------------------------
 
@@ -169,14 +180,15 @@ class Hopper(Geometry):
                               f"must not exceed [material] friction_angle = "
                               f"{fmt(m.friction_angle)} (a rougher wall shears the material "
                               f"instead)")
-        if c.walk.rule != "seed":
-            raise ConfigError(f"[walk] rule = {fmt(c.walk.rule)}: the hopper walks the seed "
-                              f"rule in the Mohr-Coulomb field (the slip-line rule there is "
-                              f"not built yet, docs/physics.md §9.8); allowed for kind "
-                              f"'hopper': 'seed'")
-        if c.walk.substeps != 1:
-            raise ConfigError(f"[walk] substeps = {c.walk.substeps}: the hopper walk takes "
-                              f"whole steps; allowed for kind 'hopper': 1")
+        if c.walk.rule not in RULES:
+            raise ConfigError(f"[walk] rule = {fmt(c.walk.rule)}: the hopper walks a rule "
+                              f"in the Mohr-Coulomb field; allowed for kind 'hopper': 'seed', "
+                              f"'slipline'")
+        if c.walk.rule == "slipline" and c.walk.substeps < Silo_MIN_SUBSTEPS:
+            raise ConfigError(f"[walk] substeps = {c.walk.substeps}: the slip-line walk needs "
+                              f"at least {Silo_MIN_SUBSTEPS} parts per step (docs/physics.md "
+                              f"§9.9)")
+        check_backward_fraction(c)
         if c.flow.stress == "radial":
             try:
                 radial_stress.radial_stress_field(cls._material(c), math.radians(g.half_angle))
@@ -208,7 +220,8 @@ class Hopper(Geometry):
                    cfg.walk.max_steps, grid, cfg.flow.stress,
                    math.radians(cfg.material.friction_angle),
                    math.radians(cfg.material.wall_friction_angle), cfg.material.state,
-                   cfg.compare.exclude_bottom, cfg.compare.exclude_top)
+                   cfg.compare.exclude_bottom, cfg.compare.exclude_top, cfg.walk.rule,
+                   cfg.walk.backward_fraction, cfg.walk.substeps)
 
     @classmethod
     def continuum_cells(cls, cfg, geometry) -> int:
@@ -223,7 +236,9 @@ class Hopper(Geometry):
         return (f"wedge hopper, half-angle {math.degrees(self.half_angle):g} deg, height "
                 f"{self.height:g} d, orifice {self.orifice_width:g} d (arcs r = {self.r_in:.4g}"
                 f" to {self.r_out:.4g} d from the apex at z = {self.apex_z:.4g} d), L = "
-                f"{self.step:g} d, seed rule in the {self.stress} Mohr-Coulomb field "
+                f"{self.step:g} d, {'seed rule' if self.rule == 'seed' else 'slip-line rule'}"
+                f"{'' if self.substeps == 1 else f' in {self.substeps} parts'} in the "
+                f"{self.stress} Mohr-Coulomb field "
                 f"({self.state}, phi = {math.degrees(self.friction_angle):g} deg, phi_w = "
                 f"{math.degrees(self.wall_friction_angle):g} deg)")
 
@@ -247,10 +262,23 @@ class Hopper(Geometry):
                       self.friction_angle, self.wall_friction_angle, self.state).sample
 
     def drift_nodes(self) -> tuple[np.ndarray, float, float, float, float]:
-        """The seed rule's unit drift (d_x, d_z) on polar nodes as (field, r0, θ0, hr, hθ)."""
-        return _drift_cached(self.stress, self.half_angle, self.height, self.orifice_width,
+        """The seed rule's unit drift (d_x, d_z) ∝ (σ/P) b on polar nodes as (field, r0, θ0,
+        hr, hθ): also the direction of the slip-line rule's mean step (§4b)."""
+        values, r0, t0, hr, ht = self.step_table("seed")
+        return np.ascontiguousarray(values[..., :2]), r0, t0, hr, ht
+
+    def step_table(self, rule: str | None = None):
+        """The walk rule's step parameters on the polar nodes (``mcp_step_table``)."""
+        return _table_cached(self.stress, self.half_angle, self.height, self.orifice_width,
                              self.friction_angle, self.wall_friction_angle, self.state,
-                             self.stress_sampler())
+                             rule or self.rule, self.stress_sampler)
+
+    def moments_at(self, r, theta) -> np.ndarray:
+        """The rule's step moments at points (r, θ) in the local (r̂, θ̂) frame: (..., 5)
+        = m_r, m_θ, C_rr, C_rθ, C_θθ, from the walk's own interpolated table rows."""
+        r, theta = np.broadcast_arrays(np.asarray(r, float), np.asarray(theta, float))
+        return table_moments_polar(self.step_table(), RULES[self.rule], self.step,
+                                   self.backward, self.substeps, r, theta)
 
     def inward_fraction(self) -> float:
         """The share of the drift's nodes where d̂·r̂ ≤ 0 (spots pushed toward the apex)."""
@@ -264,11 +292,12 @@ class Hopper(Geometry):
     def walk(self, rng: np.random.Generator, n_spots: int) -> HopperSums:
         sums = np.zeros((*self.grid.shape, 3))
         g = self.grid
-        exited, stuck, steps = walk_hopper(
-            rng, n_spots, self.step, (self.half_angle, self.r_in, self.r_out),
-            self.drift_nodes(), (g.x_lo, g.z_lo, g.hx, g.hz), sums, self.max_steps)
+        exited, stuck, parts = walk_hopper(
+            rng, n_spots, self.step, self.backward, self.substeps, RULES[self.rule],
+            (self.half_angle, self.r_in, self.r_out), self.step_table(),
+            (g.x_lo, g.z_lo, g.hx, g.hz), sums, self.max_steps)
         return HopperSums(sums[..., 0], sums[..., 1], sums[..., 2], n_spots, exited, stuck,
-                          steps)
+                          parts // self.substeps, parts if self.substeps > 1 else None)
 
     def fields(self, sums: HopperSums) -> dict[str, np.ndarray]:
         scale = self.discharge / (sums.injected * self.grid.bin_areas)
@@ -306,7 +335,7 @@ class Hopper(Geometry):
 
     def _continuum_on(self, factor: int) -> dict[str, np.ndarray]:
         fine = self.grid.refined(factor)
-        sol = solve_wedge_fokker_planck(fine, self.drift_nodes(), self.step, self.discharge)
+        sol = solve_wedge_fokker_planck(fine, self.moments_at, self.discharge)
         values = {"spot_density": sol[0], "velocity_r": -sol[1], "velocity_theta": -sol[2]}
         return {name: coarsen_by_area(fine, v, factor) for name, v in values.items()}
 
@@ -412,8 +441,11 @@ class Hopper(Geometry):
         return [save(fig, path)]
 
     def bench_walks(self) -> list:
+        field = "Jenike's radial MCP field"
         return [BenchWalk("seed", (), 1.0, _numpy_walk, kernels_bench.draw_like_box_walk,
-                          "Jenike's radial MCP field")]
+                          field),
+                BenchWalk("slipline", ("walk.substeps=16",), 0.25, _numpy_walk,
+                          _draws_slipline, field + ", 16 parts per step")]
 
 
 # --- pieces the walk, the continuum and the checks share ----------------------------------
@@ -427,54 +459,121 @@ def coarsen_by_area(fine: Grid, values: np.ndarray, factor: int) -> np.ndarray:
     return total / area.reshape(nr, factor, nt, factor).sum(axis=(1, 3))
 
 
-def solve_wedge_fokker_planck(grid: Grid, drift, step: float, discharge: float):
-    """Steady Fokker-Planck equation of the seed rule, 0 = −∇·J, J = L d̂ ρ − D ∇ρ,
-    D = L²/2 (the step covariance L² I over two), by finite volumes with central fluxes on
-    the polar ``grid`` (r, θ): no flux through the walls θ = ±θ_w; the source ``discharge``
-    spread uniformly in θ over the orifice arc r = r_lo; ρ = 0 on the top arc. d̂ comes
-    from the walk's own node field (``drift`` as the kernel reads it), evaluated on each
-    face's midpoint. Returns (ρ, J·r̂, J·θ̂) at the cell centres."""
-    field, r0, t0, hr_n, ht_n = drift
+def table_moments_polar(table, rule: int, step: float, backward: float, substeps: int, r,
+                        theta) -> np.ndarray:
+    """Step moments of ``rule`` from a polar node table (``walk_hopper``'s) at points
+    (r, θ), turned into the local frame (r̂, θ̂) = ((sin θ, cos θ), (cos θ, −sin θ)):
+    (..., 5) = m_r, m_θ, C_rr, C_rθ, C_θθ."""
+    shape = np.shape(r)
+    r, theta = np.ravel(r), np.ravel(theta)
+    m = table_moment_field(*table, rule, step, backward, substeps, r, theta)
+    s, c = np.sin(theta), np.cos(theta)
+    out = np.empty_like(m)
+    out[:, 0] = m[:, 0] * s + m[:, 1] * c
+    out[:, 1] = m[:, 0] * c - m[:, 1] * s
+    out[:, 2] = m[:, 2] * s * s + 2 * m[:, 3] * s * c + m[:, 4] * c * c
+    out[:, 3] = (m[:, 2] - m[:, 4]) * s * c + m[:, 3] * (c * c - s * s)
+    out[:, 4] = m[:, 2] * c * c - 2 * m[:, 3] * s * c + m[:, 4] * s * s
+    return out.reshape(*shape, 5)
+
+
+def _stencil_add(rows, cols, vals, before, after, cells, coefs, area):
+    """The face fluxes F = Σ_k coefs[:, k] ρ[cells[:, k]] through faces of ``area`` that
+    leave cells ``before`` and enter ``after`` (flat indices), into the COO lists."""
+    for cell, sign in ((before, 1.0), (after, -1.0)):
+        rows.append(np.repeat(cell, cells.shape[1]))
+        cols.append(cells.ravel())
+        vals.append((sign * np.asarray(area)[..., None] * coefs).ravel())
+
+
+def _wedge_face_stencils(grid: Grid, moments_at):
+    """The interior faces' flux densities of J = m ρ − ∇·(D ρ), D = C/2, in polar
+    components, each as (before, after, cells, coefficients, area) over flat cell indices:
+
+        J_r = m_r ρ̄ − ∂_r T_rr − (1/r) ∂_θ T_rθ − (T_rr − T_θθ)/r
+        J_θ = m_θ ρ̄ − ∂_r T_rθ − (1/r) ∂_θ T_θθ − 2 T_rθ / r,    T = D ρ,
+
+    m at the face's midpoint, D at the cell centres; the derivative along a face by the
+    difference of the two cells, across it by the two cells' central differences. Mirror
+    images beyond the walls (θ = ±θ_w) and the orifice arc carry −T_rθ (a mirror flips the
+    cross component); the absorbing top arc's odd image −T (ρ = 0 there)."""
     nr, nt = grid.shape
     hr, ht = grid.hx, grid.hz
-    r_faces, t_faces = grid.x_edges, grid.z_edges
+    r_f, t_f = grid.x_edges, grid.z_edges
     r_c, t_c = grid.x, grid.z
-    D = 0.5 * step * step
-
-    def drift_at(r, t):
-        d = np.array([[drift_direction(field, r0, t0, hr_n, ht_n, a, b) for b in t] for a in r])
-        return d[..., 0], d[..., 1]
-
-    # the radial component on the interior r faces, the angular one on the interior θ faces
-    dx, dz = drift_at(r_faces[1:-1], t_c)
-    m_r = step * (dx * np.sin(t_c) + dz * np.cos(t_c))
-    dx, dz = drift_at(r_c, t_faces[1:-1])
-    m_t = step * (dx * np.cos(t_faces[1:-1]) - dz * np.sin(t_faces[1:-1]))
     index = np.arange(nr * nt).reshape(nr, nt)
+    R, T = np.meshgrid(r_c, t_c, indexing="ij")
+    d = 0.5 * moments_at(R, T)[..., 2:]             # D_rr, D_rθ, D_θθ at the cells
+    d_rr, d_rt, d_tt = d[..., 0], d[..., 1], d[..., 2]
+
+    out = []
+    # r faces between (i, j) and (i + 1, j)
+    i, j = (a.ravel() for a in np.meshgrid(np.arange(nr - 1), np.arange(nt), indexing="ij"))
+    rf = r_f[1:-1][i]
+    m_r = moments_at(rf, t_c[j])[..., 0]
+    cells = [index[i, j], index[i + 1, j]]
+    coefs = [0.5 * m_r + d_rr[i, j] / hr - 0.5 * (d_rr[i, j] - d_tt[i, j]) / rf,
+             0.5 * m_r - d_rr[i + 1, j] / hr - 0.5 * (d_rr[i + 1, j] - d_tt[i + 1, j]) / rf]
+    for di in (0, 1):
+        for dj, sign in ((1, -1.0), (-1, 1.0)):
+            jj = j + dj
+            parity = np.where((jj < 0) | (jj >= nt), -1.0, 1.0)
+            jj = np.clip(jj, 0, nt - 1)
+            cells.append(index[i + di, jj])
+            coefs.append(sign * parity * d_rt[i + di, jj] / (4.0 * ht * rf))
+    out.append((index[i, j], index[i + 1, j], np.stack(cells, 1), np.stack(coefs, 1),
+                rf * ht))
+    # θ faces between (i, j) and (i, j + 1)
+    i, j = (a.ravel() for a in np.meshgrid(np.arange(nr), np.arange(nt - 1), indexing="ij"))
+    rc, tf = r_c[i], t_f[1:-1][j]
+    m_t = moments_at(rc, tf)[..., 1]
+    cells = [index[i, j], index[i, j + 1]]
+    coefs = [0.5 * m_t + d_tt[i, j] / (rc * ht) - d_rt[i, j] / rc,
+             0.5 * m_t - d_tt[i, j + 1] / (rc * ht) - d_rt[i, j + 1] / rc]
+    for dj in (0, 1):
+        for di, sign in ((1, -1.0), (-1, 1.0)):
+            ii = i + di
+            parity = np.where((ii < 0) | (ii >= nr), -1.0, 1.0)
+            ii = np.clip(ii, 0, nr - 1)
+            cells.append(index[ii, j + dj])
+            coefs.append(sign * parity * d_rt[ii, j + dj] / (4.0 * hr))
+    out.append((index[i, j], index[i, j + 1], np.stack(cells, 1), np.stack(coefs, 1), hr))
+    return out, d_rr
+
+
+def solve_wedge_fokker_planck(grid: Grid, moments_at, discharge: float):
+    """Steady Fokker-Planck equation 0 = −∇·J of a walk with step moments
+    ``moments_at(r, θ)`` (local frame: m_r, m_θ, C_rr, C_rθ, C_θθ) by finite volumes on
+    the polar ``grid`` (r, θ) (``_wedge_face_stencils``): no flux through the walls
+    θ = ±θ_w; the source ``discharge`` spread uniformly in θ over the orifice arc r = r_lo;
+    ρ = 0 on the top arc (its outflow 2 D_rr ρ / Δr). Returns (ρ, J·r̂, J·θ̂) at the cell
+    centres, each the mean of the two faces' flux densities."""
+    nr, nt = grid.shape
+    hr, ht = grid.hx, grid.hz
+    r_f = grid.x_edges
+    stencils, d_rr = _wedge_face_stencils(grid, moments_at)
     rows, cols, vals = [], [], []
-    area_r = r_faces[1:-1, None] * ht
-    _couple(rows, cols, vals, index[:-1, :], index[1:, :], 0.5 * m_r + D / hr,
-            0.5 * m_r - D / hr, area_r)
-    arc = (D / (r_c[:, None] * ht))
-    _couple(rows, cols, vals, index[:, :-1], index[:, 1:], 0.5 * m_t + arc, 0.5 * m_t - arc,
-            hr)
-    top = index[-1, :]
+    for before, after, cells, coefs, area in stencils:
+        _stencil_add(rows, cols, vals, before, after, cells, coefs, area)
+    top = np.arange(nr * nt).reshape(nr, nt)[-1, :]
     rows.append(top)
     cols.append(top)
-    vals.append(np.full(nt, 2.0 * D / hr * r_faces[-1] * ht))
+    vals.append(2.0 * d_rr[-1, :] / hr * r_f[-1] * ht)
     a = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(nr * nt, nr * nt))
     b = np.zeros(nr * nt)
-    b[index[0, :]] = discharge * ht / (t_faces[-1] - t_faces[0])
-    rho = spla.spsolve(a, b).reshape(nr, nt)
+    width = grid.z_hi - grid.z_lo
+    b[top - (nr - 1) * nt] = discharge * ht / width
+    rho = spla.spsolve(a, b)
 
+    (_, _, cells, coefs, _), (_, _, cells_t, coefs_t, _) = stencils
     jr = np.zeros((nr + 1, nt))
-    jr[1:-1] = m_r * 0.5 * (rho[:-1] + rho[1:]) - D * (rho[1:] - rho[:-1]) / hr
-    jr[0] = discharge / ((t_faces[-1] - t_faces[0]) * r_faces[0])
-    jr[-1] = 2.0 * D * rho[-1] / hr
+    jr[1:-1] = (coefs * rho[cells]).sum(axis=1).reshape(nr - 1, nt)
+    jr[0] = discharge / (width * r_f[0])
+    jr[-1] = 2.0 * d_rr[-1] * rho.reshape(nr, nt)[-1] / hr
     jt = np.zeros((nr, nt + 1))
-    jt[:, 1:-1] = m_t * 0.5 * (rho[:, :-1] + rho[:, 1:]) - arc * (rho[:, 1:] - rho[:, :-1])
-    return rho, 0.5 * (jr[:-1] + jr[1:]), 0.5 * (jt[:, :-1] + jt[:, 1:])
+    jt[:, 1:-1] = (coefs_t * rho[cells_t]).sum(axis=1).reshape(nr, nt - 1)
+    return rho.reshape(nr, nt), 0.5 * (jr[:-1] + jr[1:]), 0.5 * (jt[:, :-1] + jt[:, 1:])
 
 
 _CACHE: dict = {}
@@ -490,24 +589,26 @@ def _march(half_angle, height, apex_z, r_in, phi, phi_w, state) -> chars.Charact
     return _CACHE[key]
 
 
-def _drift_cached(stress, half_angle, height, orifice_width, phi, phi_w, state, sampler):
-    key = ("drift", stress, half_angle, height, orifice_width, phi, phi_w, state)
+def _table_cached(stress, half_angle, height, orifice_width, phi, phi_w, state, rule,
+                  sampler):
+    key = ("table", stress, half_angle, height, orifice_width, phi, phi_w, state, rule)
     if key not in _CACHE:
         b_o = orifice_width / 2
         apex = -b_o / math.tan(half_angle)
-        _CACHE[key] = mcp_drift_nodes(sampler, half_angle, b_o / math.sin(half_angle),
-                                      height - apex, apex, math.sin(phi))
+        _CACHE[key] = mcp_step_table(sampler(), half_angle, b_o / math.sin(half_angle),
+                                     height - apex, apex, phi, rule)
     return _CACHE[key]
 
 
-def mcp_drift_nodes(sampler, half_angle: float, r_in: float, r_out: float, apex_z: float,
-                    sin_phi: float, n: int = MCP_NODES):
-    """The seed rule's drift d̂ ∝ (σ/P) b, b = ∇P − ρ_g g = ∇P + γ ẑ (docs/physics.md
-    §9.7), on polar nodes about the apex: 2n + 1 across (the march's spacing θ_w / n), and
-    in r at the march's arc spacing at the orifice, r_in θ_w / n. ∇P by central
-    differences along the nodes (one-sided at the arcs and the walls):
-    ∇P = ∂_r P r̂ + (1/r) ∂_θ P θ̂. Returns (field, r0, θ0, hr, hθ) with field[i, j] the
-    unit (d_x, d_z)."""
+def mcp_step_table(sampler, half_angle: float, r_in: float, r_out: float, apex_z: float,
+                   friction_angle: float, rule: str, n: int = MCP_NODES):
+    """A walk rule's step parameters in a Mohr-Coulomb field ``sampler(x, z) -> (P, ψ)``,
+    on polar nodes about the apex: 2n + 1 across (the march's spacing θ_w / n), and in r at
+    the march's arc spacing at the orifice, r_in θ_w / n. The bias b = ∇P − ρ_g g =
+    ∇P + γ ẑ (docs/physics.md §9.7), ∇P = ∂_r P r̂ + (1/r) ∂_θ P θ̂ by central differences
+    along the nodes (one-sided at the arcs and the walls). Rows (``steps.row_of``, vectors
+    in (x, z)): the seed rule's unit d̂ ∝ (σ/P) b, (d_x, d_z, 0, 0, 0), or the slip-line
+    rule's (α̂, β̂, p_α) (``kernels.slipline_choice``). Returns (values, r0, θ0, hr, hθ)."""
     ht = half_angle / n
     nr = max(3, math.ceil((r_out - r_in) / (r_in * ht)) + 1)
     r = np.linspace(r_in, r_out, nr)
@@ -520,30 +621,27 @@ def mcp_drift_nodes(sampler, half_angle: float, r_in: float, r_out: float, apex_
     dp_dt = np.gradient(pressure, t, axis=1) / R
     bx = dp_dr * np.sin(T) + dp_dt * np.cos(T)
     bz = dp_dr * np.cos(T) - dp_dt * np.sin(T) + 1.0
-    out = np.empty((nr, 2 * n + 1, 2))
+    out = np.zeros((nr, 2 * n + 1, 5))
+    sin_phi, eps = math.sin(friction_angle), slip_angle(friction_angle)
     for i in range(nr):
         for j in range(2 * n + 1):
-            out[i, j] = mcp_drift_direction(psi[i, j], sin_phi, bx[i, j], bz[i, j])
+            if rule == "seed":
+                out[i, j, :2] = mcp_drift_direction(psi[i, j], sin_phi, bx[i, j], bz[i, j])
+            else:
+                out[i, j] = slipline_choice(psi[i, j], eps, bx[i, j], bz[i, j])
     return out, r_in, -half_angle, r[1] - r[0], t[1] - t[0]
 
 
 def _numpy_walk(geometry: Hopper, rng, spots) -> int:
-    """The plain-NumPy hopper walk (all spots at once; the same rule, folds and credits as
-    ``kernels.walk_hopper``): its spot steps."""
-    field, r0, t0, hr, ht = geometry.drift_nodes()
-    tw, r_in, r_out, L = geometry.half_angle, geometry.r_in, geometry.r_out, geometry.step
+    """The plain-NumPy hopper walk (all spots at once; the same rule, parts, first
+    fraction, folds and credits as ``kernels.walk_hopper``): its walk parts."""
+    values, r0, t0, hr, ht = geometry.step_table()
+    tw, r_in, r_out = geometry.half_angle, geometry.r_in, geometry.r_out
+    n = geometry.substeps
+    part = geometry.step / math.sqrt(n)
+    back = 0.5 * (1.0 - (1.0 - 2.0 * geometry.backward) / math.sqrt(n))
     g = geometry.grid
     occupancy = np.zeros(g.shape)
-
-    def drift(r, t):
-        fr = np.clip((r - r0) / hr, 0, field.shape[0] - 1)
-        ft = np.clip((t - t0) / ht, 0, field.shape[1] - 1)
-        i = np.minimum(fr.astype(int), field.shape[0] - 2)
-        j = np.minimum(ft.astype(int), field.shape[1] - 2)
-        a, b = (fr - i)[:, None], (ft - j)[:, None]
-        d = ((1 - a) * (1 - b) * field[i, j] + a * (1 - b) * field[i + 1, j]
-             + (1 - a) * b * field[i, j + 1] + a * b * field[i + 1, j + 1])
-        return d / np.linalg.norm(d, axis=1)[:, None]
 
     def fold(x, q):
         e = np.array([math.sin(tw), math.cos(tw)])
@@ -561,21 +659,29 @@ def _numpy_walk(geometry: Hopper, rng, spots) -> int:
 
     theta = tw * (2 * rng.random(spots) - 1)
     x, q = r_in * np.sin(theta), r_in * np.cos(theta)
-    steps = 0
-    for _ in range(geometry.max_steps):
+    fraction = rng.random(spots)
+    parts = 0
+    for _ in range(geometry.max_steps * n):
         if x.size == 0:
             break
-        d = drift(np.hypot(x, q), np.arctan2(x, q))
-        xi = rng.standard_normal((2, x.size))
-        sx, sz = L * (d[:, 0] + xi[0]), L * (d[:, 1] + xi[1])
-        steps += x.size
+        row = reference.bilinear_rows(values, r0, t0, hr, ht, np.hypot(x, q), np.arctan2(x, q))
+        sx, sz = reference.table_parts(rng, row, geometry.rule == "seed", n, part, back)
+        sx, sz, weight = sx * fraction, sz * fraction, fraction / n
+        fraction = np.ones_like(fraction)
+        parts += x.size
         mx, mq = fold(x + 0.5 * sx, q + 0.5 * sz)
         rm = np.hypot(mx, mq)
         ok = rm < r_out
         ir = np.clip(((rm - g.x_lo) / g.hx).astype(int), 0, g.nx - 1)
         it = np.clip(((np.arctan2(mx, mq) - g.z_lo) / g.hz).astype(int), 0, g.nz - 1)
-        np.add.at(occupancy, (ir[ok], it[ok]), 1.0)
+        np.add.at(occupancy, (ir[ok], it[ok]), weight[ok])
         x, q = fold(x + sx, q + sz)
         alive = np.hypot(x, q) < r_out
-        x, q = x[alive], q[alive]
-    return steps
+        x, q, fraction = x[alive], q[alive], fraction[alive]
+    return parts
+
+
+def _draws_slipline(rng, spots, parts) -> None:
+    """What the slip-line hopper walk draws: two uniforms per spot and per part."""
+    kernels_bench.draw_like_box_walk(rng, 2 * spots, 0)
+    kernels_bench.draw_like_annulus_walk(rng, parts, False)

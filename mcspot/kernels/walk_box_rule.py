@@ -11,7 +11,7 @@ bilinearly, in the walk and in the continuum's moments alike.
 """
 import numpy as np
 
-from .jit import kernel
+from .jit import inline_kernel, kernel
 from .steps import bilinear_cell, part_sizes, rule_moments, rule_part
 from .walk2d import box_step
 
@@ -31,6 +31,16 @@ def table_row_at(values, x0, z0, hx, hz, x, z):
             w00 * a[2] + w10 * b[2] + w01 * c[2] + w11 * d[2],
             w00 * a[3] + w10 * b[3] + w01 * c[3] + w11 * d[3],
             w00 * a[4] + w10 * b[4] + w01 * c[4] + w11 * d[4])
+
+
+@inline_kernel
+def table_part(rng, rule, row, inv_n, inv_root, part, length, back, n, fraction):
+    """Part ``n`` of a spot's walk from its table row (``steps.rule_part``): (its two
+    components, its occupancy weight 1/n), the first part (n = 0) scaled by ``fraction``."""
+    sx, sz = rule_part(rng, rule, row, 1.0, inv_root, part, length, back)
+    if n == 0:
+        return sx * fraction, sz * fraction, inv_n * fraction
+    return sx, sz, inv_n
 
 
 @kernel
@@ -69,13 +79,9 @@ def walk_box_table(rng, n_spots, step, backward, substeps, rule, box, table, bin
             if n == max_parts:
                 stuck += 1
                 break
-            row = table_row_at(values, t_x0, t_z0, t_hx, t_hz, x, z)
-            sx, sz = rule_part(rng, rule, row, 1.0, inv_root, part, length, back)
-            weight = inv_n
-            if n == 0:
-                sx *= fraction
-                sz *= fraction
-                weight *= fraction
+            sx, sz, weight = table_part(rng, rule, table_row_at(values, t_x0, t_z0, t_hx, t_hz,
+                                                                 x, z),
+                                        inv_n, inv_root, part, length, back, n, fraction)
             n += 1
             xe, ze, mx, mz, px, pz = box_step(x, z, sx, sz, x_left, x_right, z_bottom)
             if mz < z_top:

@@ -3,17 +3,19 @@ from the upward axis, the orifice arc r = r_in about the apex at the bottom, the
 r = r_out. Positions are (x, q) with q = z − z_apex, so the apex is the origin; polar
 coordinates r = |(x, q)|, θ = atan2(x, q) (from the upward axis, positive toward +x).
 
-Spots start on the orifice arc, uniform in θ, walk with the seed rule ΔR = L (d̂ + ξ), are
-mirrored by the walls and reflected radially by the orifice arc, and leave once they reach
-the top arc. Every step is credited at the folded midpoint of its straight path (as in
-``walk2d``): one unit of occupancy, and the step's displacement (reflected with the
-midpoint) resolved on the midpoint's r̂ and θ̂, on a polar (r, θ) grid.
+Spots start on the orifice arc, uniform in θ, walk by the seed rule ΔR = L (d̂ + ξ) or the
+slip-line rule (from a table of step parameters, ``walk_box_rule``), are mirrored by the
+walls and reflected radially by the orifice arc, and leave once they reach the top arc.
+Every part of a step is credited at the folded midpoint of its straight path (as in
+``walk2d``): its share of occupancy, and its displacement (reflected with the midpoint)
+resolved on the midpoint's r̂ and θ̂, on a polar (r, θ) grid.
 """
 import numpy as np
 
 from .fold import bin_index
 from .jit import kernel
-from .steps import drift_direction, seed_rule_step
+from .steps import part_sizes
+from .walk_box_rule import table_part, table_row_at
 
 
 @kernel
@@ -49,53 +51,62 @@ def fold_into_wedge(x, q, vx, vq, ex, eq, r_in):
 
 
 @kernel
-def walk_hopper(rng, n_spots, step, wedge, drift, bins, sums, max_steps):
-    """Walk ``n_spots`` spots with the seed rule in the wedge.
+def walk_hopper(rng, n_spots, step, backward, substeps, rule, wedge, table, bins, sums,
+                max_steps):
+    """Walk ``n_spots`` spots by ``rule`` (``steps.SEED_RULE`` or ``SLIPLINE_RULE``) in the
+    wedge, each step in ``substeps`` parts (``steps.part_sizes``; the slip-line rule's
+    backward fraction ``backward``).
 
-    ``wedge`` = (θ_w, r_in, r_out); ``drift`` = (field, r0, θ0, hr, hθ): the unit drift
-    (d_x, d_z) on polar nodes (r0 + i hr, θ0 + j hθ), read by ``drift_direction`` at the
-    spot's (r, θ); ``bins`` = (r0, θ0, hr, hθ) of ``sums[ir, iθ]``, which accumulates
-    (occupancy, ΔR·r̂, ΔR·θ̂) at the steps' folded midpoints. A spot still inside after
-    ``max_steps`` steps is stopped and counted as stuck.
+    ``wedge`` = (θ_w, r_in, r_out); ``table`` = (values, r0, θ0, hr, hθ): the rule's step
+    parameters (``steps.row_of``; vectors in (x, z) components) on polar nodes
+    (r0 + i hr, θ0 + j hθ), read by ``walk_box_rule.table_row_at`` at the spot's (r, θ);
+    ``bins`` = (r0, θ0, hr, hθ) of ``sums[ir, iθ]``, which accumulates (occupancy,
+    ΔR·r̂, ΔR·θ̂) at the parts' folded midpoints, 1/n of a step of occupancy per part. A
+    spot's first part is a uniform fraction of a part (as in ``walk_box_rule``). A spot
+    still inside after ``max_steps`` steps is stopped and counted as stuck.
 
-    Returns (spots exited, spots stuck, steps taken).
+    Returns (spots exited, spots stuck, parts taken).
     """
     half_angle, r_in, r_out = wedge
-    field, f_r0, f_t0, f_hr, f_ht = drift
+    values, t_r0, t_t0, t_hr, t_ht = table
     b_r0, b_t0, b_hr, b_ht = bins
+    inv_n, inv_root, part, length, back = part_sizes(step, backward, substeps)
     inv_hr = 1.0 / b_hr
     inv_ht = 1.0 / b_ht
     nr = sums.shape[0]
     nt = sums.shape[1]
     ex = np.sin(half_angle)
     eq = np.cos(half_angle)
+    max_parts = max_steps * substeps
     exited = 0
     stuck = 0
-    steps = 0
+    parts = 0
     for _ in range(n_spots):
         theta = half_angle * (2.0 * rng.random() - 1.0)
         x = r_in * np.sin(theta)
         q = r_in * np.cos(theta)
+        fraction = rng.random()
         n = 0
         while True:
-            if n == max_steps:
+            if n == max_parts:
                 stuck += 1
                 break
-            r = np.sqrt(x * x + q * q)
-            dx, dz = drift_direction(field, f_r0, f_t0, f_hr, f_ht, r, np.arctan2(x, q))
-            sx, sz = seed_rule_step(dx, dz, step, rng.standard_normal(), rng.standard_normal())
+            row = table_row_at(values, t_r0, t_t0, t_hr, t_ht, np.sqrt(x * x + q * q),
+                               np.arctan2(x, q))
+            sx, sz, weight = table_part(rng, rule, row, inv_n, inv_root, part, length, back, n,
+                                        fraction)
             n += 1
             mx, mq, vx, vq = fold_into_wedge(x + 0.5 * sx, q + 0.5 * sz, sx, sz, ex, eq, r_in)
             rm = np.sqrt(mx * mx + mq * mq)
             if rm < r_out:
                 ir = bin_index(rm, b_r0, inv_hr, nr)
                 it = bin_index(np.arctan2(mx, mq), b_t0, inv_ht, nt)
-                sums[ir, it, 0] += 1.0
+                sums[ir, it, 0] += weight
                 sums[ir, it, 1] += (vx * mx + vq * mq) / rm
                 sums[ir, it, 2] += (vx * mq - vq * mx) / rm
             x, q, _, _ = fold_into_wedge(x + sx, q + sz, 0.0, 0.0, ex, eq, r_in)
             if x * x + q * q >= r_out * r_out:
                 exited += 1
                 break
-        steps += n
-    return exited, stuck, steps
+        parts += n
+    return exited, stuck, parts

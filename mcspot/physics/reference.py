@@ -61,7 +61,7 @@ def walk_box_seed_rule(rng, n_spots, step, drift, x_left, x_right, z_bottom, z_t
         xi = rng.standard_normal((2, x.size))
         if drift_field is not None:
             field, fx0, fz0, fhx, fhz = drift_field
-            d = _bilinear_rows(field, fx0, fz0, fhx, fhz, x, z)
+            d = bilinear_rows(field, fx0, fz0, fhx, fhz, x, z)
             d = d / np.linalg.norm(d, axis=1)[:, None]
             drift = (d[:, 0], d[:, 1])
         sx = step * (drift[0] + xi[0])
@@ -76,7 +76,7 @@ def walk_box_seed_rule(rng, n_spots, step, drift, x_left, x_right, z_bottom, z_t
             exited, int(x.size), steps)
 
 
-def _bilinear_rows(values, x0, z0, hx, hz, x, z):
+def bilinear_rows(values, x0, z0, hx, hz, x, z):
     """``kernels.walk_box_rule.table_row_at`` for arrays of points: rows (len(x), k) of a
     node table values[i, j, :k]."""
     fx = np.clip((x - x0) / hx, 0.0, values.shape[0] - 1.0)
@@ -86,6 +86,21 @@ def _bilinear_rows(values, x0, z0, hx, hz, x, z):
     tx, tz = (fx - i)[:, None], (fz - j)[:, None]
     return ((1 - tx) * (1 - tz) * values[i, j] + tx * (1 - tz) * values[i + 1, j]
             + (1 - tx) * tz * values[i, j + 1] + tx * tz * values[i + 1, j + 1])
+
+
+def table_parts(rng, row, seed_rule: bool, substeps: int, part: float, back: float):
+    """One part of a step for every spot from its table row (``kernels.steps.rule_part``
+    with whole arrays): the seed rule's L (d/n + ξ/√n) (``part`` = L/√n), or the slip-line
+    rule's line and sense (``part`` the part's length, ``back`` its backward fraction)."""
+    if seed_rule:
+        xi = rng.standard_normal((2, len(row)))
+        root = np.sqrt(substeps)
+        return part * (row[:, 0] / root + xi[0]), part * (row[:, 1] / root + xi[1])
+    line, sense = rng.random((2, len(row)))
+    sign = np.where(sense < back, -part, part)
+    alpha = line < row[:, 4]
+    return (sign * np.where(alpha, row[:, 0], row[:, 2]),
+            sign * np.where(alpha, row[:, 1], row[:, 3]))
 
 
 def walk_box_table(rng, n_spots, step, backward, substeps, seed_rule, box, table, grid,
@@ -108,17 +123,8 @@ def walk_box_table(rng, n_spots, step, backward, substeps, seed_rule, box, table
     for _ in range(max_steps * substeps):
         if x.size == 0:
             break
-        row = _bilinear_rows(values, x0, z0, hx, hz, x, z)
-        if seed_rule:
-            xi = rng.standard_normal((2, x.size))
-            sx = part * (row[:, 0] / root + xi[0])
-            sz = part * (row[:, 1] / root + xi[1])
-        else:
-            line, sense = rng.random((2, x.size))
-            sign = np.where(sense < back, -part, part)
-            alpha = line < row[:, 4]
-            sx = sign * np.where(alpha, row[:, 0], row[:, 2])
-            sz = sign * np.where(alpha, row[:, 1], row[:, 3])
+        row = bilinear_rows(values, x0, z0, hx, hz, x, z)
+        sx, sz = table_parts(rng, row, seed_rule, substeps, part, back)
         weight = scale / substeps
         sx, sz = sx * scale, sz * scale
         scale = np.ones_like(scale)

@@ -19,7 +19,8 @@ def test_bench_json_is_complete_and_consistent(run_cli):
                           ("couette", "seed", ""), ("couette", "slipline", ""),
                           ("couette", "fluidity", ""), ("linear_split_bottom", "seed", ""),
                           ("split_bottom", "seed", ""), ("split_bottom", "fluidity", ""),
-                          ("hopper", "seed", "Jenike's radial MCP field")}
+                          ("hopper", "seed", "Jenike's radial MCP field"),
+                          ("hopper", "slipline", "Jenike's radial MCP field, 16 parts per step")}
     assert walks[("split_bottom", "fluidity", "")]["unit"] == "spot-steps"
     assert walks[("silo", "seed", "")]["unit"] == "spot-steps"
     assert walks[("couette", "slipline", "")]["unit"] == "walk parts"

@@ -24,7 +24,7 @@ couette_fluidity.toml and split_bottom_fluidity.toml added; the three silo files
 Mohr-Coulomb drift's settings in their stored configuration ([flow] drift, [material]
 friction_angle, wall_friction_angle, state; issue 15; only the config_json attribute
 changed, every dataset and every other attribute unchanged); silo3d.toml and
-silo3d_small.toml added (issue 14); hopper.toml added (issue 15).
+silo3d_small.toml added (issue 14); hopper.toml and hopper_slipline.toml added (issue 15).
 """
 from __future__ import annotations
 
@@ -45,7 +45,8 @@ PINNED = {
     "silo_tracers_scale.toml": "56994e65bd5d1d2d89e7f2281e58cedb8d1999df1d140cffa94e1c88941ea2e2",
     "silo3d.toml": "9ecd62bbfa2912c00d694bbf5706d80fb97387208d16c36e22320b8910bbfb35",
     "silo3d_small.toml": "468c5aa2aad7fff70a0e06d20850c3c3af44e30be2578a03ab23c34fb265345f",
-    "hopper.toml": "1a5cb785bc6f9c4347470f57fa601b0fefe67aaf9e928e2cdf087497874439fb",
+    "hopper.toml": "d59e8c1f78a3ba4002a958ce880dc72d6bd6c4e63bf14ac42a63e1953eb192cb",
+    "hopper_slipline.toml": "5d3e3f07dfa79a325c73a011b111e735097a73d70a7660886ccf2dbd2792a7d7",
     "couette.toml": "ebe51d419794941354c3f7df8498a9238eb05717ca3cc706ebde6dd7ed37a74a",
     "couette_fluidity.toml": "24e264d7e7e78cc489fe4db537087bcc0326e9a153a8f9ed215268d7658fad67",
     "couette_slipline.toml": "021ca4d53290253d47959c500fff6984db8c1c7da67e9f8207cda0a314480981",

@@ -6,8 +6,11 @@
 - The seed rule in Jenike's passive radial stress field drives spots toward the walls:
   streamlines through the apex, but not radial mass flow (|u_r| ∝ r^k with k from about −2
   on the axis to −0.3 at the walls), in the Monte Carlo and in its continuum.
-- There the walk and its continuum DISAGREE: the wall layer is about a step thick (its
-  thickness L / 2 d_θ ≈ 0.9 L), beyond the leading-order continuum (strict xfail).
+- There the walk and its continuum DISAGREE in whole steps: the wall layer is about a step
+  thick (its thickness L / 2 d_θ ≈ 0.9 L), beyond the leading-order continuum (strict
+  xfail); in parts of a step the disagreement falls (the finite step's error).
+- The stochastic flow rule (the slip-line rule) in the same field, in 64 parts per step,
+  agrees with its continuum (cross diffusion included); in 4 parts it does not (power).
 - Settings the hopper cannot run are refused in one line.
 """
 import math
@@ -20,6 +23,7 @@ from mcspot.analysis.compare import compare, compare_field
 from mcspot.config import ConfigError
 from mcspot.geometries import hopper as hp, make_geometry
 from mcspot.io.results import read_result
+from mcspot.kernels import SEED_RULE
 from mcspot.kernels.walk_hopper import fold_into_wedge, walk_hopper
 from helpers import pooled_run
 
@@ -31,34 +35,43 @@ def hopper(*assignments):
 
 
 def tilted_drift(geometry, tilt: float):
-    """Unit drift at the polar nodes of the geometry's own drift: d̂·θ̂ = tilt θ / θ_w
-    (0: purely radial, d̂ = r̂)."""
-    field, r0, t0, hr, ht = geometry.drift_nodes()
-    theta = (t0 + ht * np.arange(field.shape[1]))[None, :] + 0 * field[..., 0]
+    """A seed-rule step table on the geometry's own polar nodes with the unit drift
+    d̂·θ̂ = tilt θ / θ_w (0: purely radial, d̂ = r̂)."""
+    values, r0, t0, hr, ht = geometry.step_table("seed")
+    theta = (t0 + ht * np.arange(values.shape[1]))[None, :] + 0 * values[..., 0]
     d_t = tilt * theta / geometry.half_angle
     d_r = np.sqrt(1 - d_t ** 2)
-    out = np.stack([d_r * np.sin(theta) + d_t * np.cos(theta),
-                    d_r * np.cos(theta) - d_t * np.sin(theta)], axis=-1)
-    return np.ascontiguousarray(out), r0, t0, hr, ht
+    out = np.zeros_like(values)
+    out[..., 0] = d_r * np.sin(theta) + d_t * np.cos(theta)
+    out[..., 1] = d_r * np.cos(theta) - d_t * np.sin(theta)
+    return out, r0, t0, hr, ht
 
 
-def walk_fields(geometry, drift, realizations: int, spots: int):
-    """Per-realization spot density and grain u_r, u_θ from the kernel in ``drift``."""
+def walk_fields(geometry, table, realizations: int, spots: int):
+    """Per-realization spot density and grain u_r, u_θ from the kernel, seed rule in
+    ``table``."""
     g = geometry.grid
     out = []
     for k in range(realizations):
         sums = np.zeros((*g.shape, 3))
         exited, stuck, _ = walk_hopper(np.random.default_rng([15, k]), spots, geometry.step,
+                                       0.0, 1, SEED_RULE,
                                        (geometry.half_angle, geometry.r_in, geometry.r_out),
-                                       drift, (g.x_lo, g.z_lo, g.hx, g.hz), sums, 100000)
+                                       table, (g.x_lo, g.z_lo, g.hx, g.hz), sums, 100000)
         assert exited == spots and stuck == 0
         out.append(sums / (spots * g.bin_areas[..., None]) * np.array([1.0, -1.0, -1.0]))
     return np.array(out)
 
 
-def continuum_of(geometry, drift, factor: int = 4):
+def continuum_of(geometry, table, factor: int = 4, rule=None):
+    """The sector continuum of the seed rule in ``table`` (or of ``rule``'s), on the bins."""
     fine = geometry.grid.refined(factor)
-    rho, jr, jt = hp.solve_wedge_fokker_planck(fine, drift, geometry.step, 1.0)
+
+    def moments_at(r, theta):
+        return hp.table_moments_polar(table, SEED_RULE if rule is None else rule,
+                                      geometry.step, geometry.backward, geometry.substeps,
+                                      r, theta)
+    rho, jr, jt = hp.solve_wedge_fokker_planck(fine, moments_at, 1.0)
     return [hp.coarsen_by_area(fine, v, factor) for v in (rho, -jr, -jt)]
 
 
@@ -87,7 +100,7 @@ def test_sector_continuum_carries_the_discharge_through_every_arc():
     g = hopper()
     errors = []
     for factor in (2, 4, 8):
-        rho, ur, ut = continuum_of(g, g.drift_nodes(), factor)
+        rho, ur, ut = continuum_of(g, g.step_table(), factor)
         assert np.all(rho > 0)
         through = -(ur * g.grid.r[:, None] * g.grid.htheta).sum(axis=1)
         errors.append(np.abs(through - 1.0).max())
@@ -150,9 +163,43 @@ def test_seed_rule_in_jenikes_field_agrees_with_its_continuum(jenike_smoke):
     assert compare(jenike_smoke).agree
 
 
+def hopper_run(tmp_path_factory, *assignments):
+    cfg = config.load("runs/hopper.toml", quick=True, assignments=["run.workers=2",
+                                                                   *assignments])
+    path = tmp_path_factory.mktemp("hopper") / "hopper.h5"
+    pooled_run(cfg, path)
+    return compare(read_result(path))
+
+
+@pytest.mark.slow
+def test_seed_rule_in_jenikes_field_converges_to_its_continuum_in_parts(tmp_path_factory):
+    """The disagreement is the finite step's: in n parts (the same moments per step) the
+    excess χ² falls, field by field, at least threefold from 1 to 16 parts (measured: 3.6
+    to 30 fold; docs/physics.md §9.8: it agrees at n = 256)."""
+    excess = {}
+    for n in (1, 4, 16):
+        c = hopper_run(tmp_path_factory, f"walk.substeps={n}")
+        excess[n] = [f.chi2 / f.dof - 1 for f in c.fields]
+    for a, b, c in zip(excess[1], excess[4], excess[16]):
+        assert a > b > c and c < a / 3, excess
+
+
+@pytest.mark.slow
+def test_sfr_in_jenikes_field_agrees_with_its_continuum_and_the_finite_part_error_shows(
+        tmp_path_factory):
+    sfr = ["walk.rule=slipline", "run.spots=10000"]
+    fine = hopper_run(tmp_path_factory, *sfr, "walk.substeps=64")
+    assert fine.agree, fine
+    for who in ("monte_carlo", "continuum"):         # not radial mass flow either
+        a = fine.analysis
+        assert a[f"ray_exponent_min_{who}"] < -1.6 and a[f"ray_exponent_max_{who}"] > -0.5
+    coarse = hopper_run(tmp_path_factory, *sfr, "walk.substeps=4")     # the power check
+    assert not coarse.agree and all(f.p_value < 1e-6 for f in coarse.fields)
+
+
 @pytest.mark.parametrize("assignment, words", [
     ("flow.stress=marched", "toward the apex"),
-    ("walk.rule=slipline", "slip-line rule there is not built yet"),
+    ("walk.rule=slipline", "at least 4 parts per step"),
     ("geometry.height=3", "deeper than two steps"),
     ("material.wall_friction_angle=40", "must not exceed [material] friction_angle"),
 ])
