@@ -34,6 +34,7 @@ from .base import (FRICTION_ANGLE, TRACER_SETTINGS, BenchTracers, BenchWalk, Geo
                    check_tracers)
 
 DRIFTS = ("vertical", "mcp")
+RULES = {"seed": kernels.SEED_RULE, "slipline": kernels.SLIPLINE_RULE}
 _drift_rule, _drift_text = one_of(*DRIFTS)
 _state_rule, _state_text = one_of(*chars.STATES)
 # the MCP march: intervals along each half-level (docs/physics.md §9.4: the wall stress
@@ -196,19 +197,21 @@ class Silo(Geometry):
         if c.walk.rule not in ("seed", "slipline"):
             raise ConfigError(f"[walk] rule = {fmt(c.walk.rule)}: allowed for kind 'silo': "
                               f"'seed', or 'slipline' with [flow] drift = 'mcp'")
-        if c.walk.rule == "slipline":
-            if c.flow.drift != "mcp":
-                raise ConfigError("[walk] rule = 'slipline': the slip-line rule walks along "
-                                  "the slip lines of a stress field; set [flow] drift = "
-                                  "'mcp' (the silo's Mohr-Coulomb field)")
-            if c.tracers.count or c.tracers.packing_fraction or c.flow.face_tally:
-                raise ConfigError("[walk] rule = 'slipline': the silo's slip-line walk has no "
-                                  "tracers and no face tally yet; set [tracers] count = 0, "
-                                  "packing_fraction = 0 and [flow] face_tally = false")
-        check_backward_fraction(c)
-        if c.walk.rule == "seed" and c.walk.substeps != 1:
+        if c.walk.rule == "slipline" and c.flow.drift != "mcp":
+            raise ConfigError("[walk] rule = 'slipline': the slip-line rule walks along "
+                              "the slip lines of a stress field; set [flow] drift = "
+                              "'mcp' (the silo's Mohr-Coulomb field)")
+        if c.walk.rule == "seed" and c.walk.substeps != 1 and c.flow.drift != "mcp":
             raise ConfigError(f"[walk] substeps = {c.walk.substeps}: the silo's seed-rule walk "
-                              f"takes whole steps; allowed for kind 'silo' with rule 'seed': 1")
+                              f"with [flow] drift = 'vertical' takes whole steps; allowed: 1 "
+                              f"(parts of a step: with drift 'mcp')")
+        if (c.walk.rule == "slipline" or c.walk.substeps != 1) and (
+                c.tracers.count or c.tracers.packing_fraction or c.flow.face_tally):
+            raise ConfigError(f"[walk] rule = {c.walk.rule!r}, substeps = {c.walk.substeps}: "
+                              f"the silo's walk in parts has no tracers and no face tally "
+                              f"yet; set [tracers] count = 0, packing_fraction = 0 and [flow] "
+                              f"face_tally = false")
+        check_backward_fraction(c)
         if c.walk.rule == "slipline" and c.walk.substeps < SLIPLINE_MIN_SUBSTEPS:
             raise ConfigError(f"[walk] substeps = {c.walk.substeps}: the silo's slip-line walk "
                               f"needs at least {SLIPLINE_MIN_SUBSTEPS} parts per step (in whole "
@@ -245,6 +248,8 @@ class Silo(Geometry):
 
     def describe(self) -> str:
         rule = "seed rule" if self.rule == "seed" else "slip-line rule"
+        if self.substeps > 1:
+            rule += f" in {self.substeps} parts"
         text = (f"silo {self.width:g} x {self.height:g} d, orifice "
                 f"{self.orifice_hi - self.orifice_lo:g} d, L = {self.step:g} d, {rule}")
         if self.drift == "mcp":
@@ -284,8 +289,8 @@ class Silo(Geometry):
         crossings."""
         tally = self.face_tally if tally is None else tally
         sums = np.zeros((*self.grid.shape, 3))
-        if self.rule == "slipline":
-            return self._walk_slipline(rng, n_spots, sums)
+        if self.in_parts:
+            return self._walk_table(rng, n_spots, sums)
         field, fx0, fz0, fhx, fhz = self.drift_field()
         g = self.grid
         shapes = ((g.nx + 1, g.nz), (g.nx, g.nz + 1), g.shape)     # x faces, z faces, bins
@@ -302,12 +307,18 @@ class Silo(Geometry):
         return RealizationSums(sums[..., 0], sums[..., 1], sums[..., 2], n_spots, exited,
                                stuck, steps, run, *box_face_sums(faces, tally))
 
-    def _walk_slipline(self, rng, n_spots, sums) -> RealizationSums:
-        """The slip-line rule along the Mohr-Coulomb field's slip lines (no tracers, no
-        face tally: ``check``)."""
+    @property
+    def in_parts(self) -> bool:
+        """Walked from a table of step parameters (``walk_box_rule``): the slip-line rule,
+        or the seed rule in parts of a step."""
+        return self.rule == "slipline" or self.substeps > 1
+
+    def _walk_table(self, rng, n_spots, sums) -> RealizationSums:
+        """Either rule in the Mohr-Coulomb field from the step table, in parts (no tracers,
+        no face tally: ``check``)."""
         g = self.grid
         exited, stuck, parts = walk_box_rule.walk_box_table(
-            rng, n_spots, self.step, self.backward, self.substeps, kernels.SLIPLINE_RULE,
+            rng, n_spots, self.step, self.backward, self.substeps, RULES[self.rule],
             kernels.SiloBox(self.x_left, self.x_right, 0.0, self.height, self.orifice_lo,
                             self.orifice_hi),
             self.step_table(), kernels.Bins(g.x_lo, g.z_lo, g.hx, g.hz), sums, self.max_steps)
@@ -315,8 +326,14 @@ class Silo(Geometry):
                                stuck, parts // self.substeps, walk_parts=parts)
 
     def step_table(self):
-        """The slip-line rule's step parameters on the MCP drift's nodes, as
-        ``walk_box_rule`` reads them: (values, x0, z0, hx, hz)."""
+        """The rule's step parameters on the MCP drift's nodes, as ``walk_box_rule`` reads
+        them: (values, x0, z0, hx, hz): the slip-line rule's (``mcp_slipline_table``) or
+        the seed rule's (d_x, d_z, 0, 0, 0) from ``drift_field``."""
+        if self.rule == "seed":
+            field, x0, z0, hx, hz = self.drift_field()
+            values = np.zeros((*field.shape[:2], 5))
+            values[..., :2] = field
+            return values, x0, z0, hx, hz
         return _mcp_table_cached(self.width, self.height, self.grid.hx, self.grid.hz,
                                  self.friction_angle, self.wall_friction_angle, self.state)
 
@@ -397,9 +414,9 @@ class Silo(Geometry):
     def _continuum_on(self, factor: int, coarsen: bool = True) -> dict[str, np.ndarray]:
         fine = self.grid.refined(factor)
         xs, zs = np.meshgrid(fine.x, fine.z, indexing="ij")
-        if self.rule == "slipline":
+        if self.in_parts:
             moments = walk_box_rule.table_moment_field(
-                *self.step_table(), kernels.SLIPLINE_RULE, self.step, self.backward,
+                *self.step_table(), RULES[self.rule], self.step, self.backward,
                 self.substeps, xs.ravel(), zs.ravel()).reshape(*fine.shape, 5)
         else:
             field, fx0, fz0, fhx, fhz = self.drift_field()
@@ -680,9 +697,9 @@ def _numpy_walk(geometry: Silo, rng, spots) -> int:
 
 
 def _numpy_table_walk(geometry: Silo, rng, spots) -> int:
-    """The plain-NumPy slip-line walk in the MCP field (``physics.reference``): its parts."""
+    """The plain-NumPy walk in parts in the MCP field (``physics.reference``): its parts."""
     out = reference.walk_box_table(rng, spots, geometry.step, geometry.backward,
-                                   geometry.substeps, False,
+                                   geometry.substeps, geometry.rule == "seed",
                                    (geometry.x_left, geometry.x_right, 0.0, geometry.height,
                                     geometry.orifice_lo, geometry.orifice_hi),
                                    geometry.step_table(), geometry.grid, geometry.max_steps)

@@ -1,7 +1,8 @@
 """The silo with the Mohr-Coulomb drift ([flow] drift = 'mcp', docs/physics.md §9.7):
 Monte Carlo against its continuum at the smoke size, the power check (the same fields
-against the vertical-drift continuum are rejected), and the disagreement that more spots
-resolve (§9.7: the fitted source offset grows to 0.08 steps, outside its bound)."""
+against the vertical-drift continuum are rejected), the disagreement that more spots
+resolve (§9.7: the fitted source offset grows to 0.08 steps, outside its bound), and its
+disappearance when the steps are walked in 16 parts."""
 import dataclasses
 
 import pytest
@@ -45,9 +46,12 @@ def test_vertical_drift_continuum_is_rejected(mcp_smoke):
     assert not compare(tampered).agree
 
 
-@pytest.mark.xfail(strict=True, reason="resolved at 0.64 M spots: chi2 1654 on 817 dof for "
-                   "spot_density, source offset 0.082 +- 0.004 steps (docs/physics.md §9.7)")
-def test_mcp_silo_agrees_with_its_continuum_at_more_spots(tmp_path_factory):
-    result = mcp_run(tmp_path_factory, "run.realizations=16", "run.spots=40000",
-                     "run.seed=15")
-    assert compare(result).agree
+def test_more_spots_resolve_the_finite_step_error_and_parts_remove_it(tmp_path_factory):
+    """At 6.4·10⁵ spots the whole-step walk disagrees (χ² 1654 on 817 for spot_density, the
+    source offset 0.082 ± 0.004 steps, outside its bound: docs/physics.md §9.7); the same
+    walk in 16 parts of a step (the same moments per step) agrees: the difference is the
+    finite step's error in the converging drift."""
+    more = ["run.realizations=16", "run.spots=40000", "run.seed=15", "run.workers=2"]
+    assert not compare(mcp_run(tmp_path_factory, *more)).agree
+    parts = compare(mcp_run(tmp_path_factory, *more, "walk.substeps=16"))
+    assert parts.agree and abs(parts.nuisance) < 0.02, parts

@@ -66,6 +66,9 @@ def test_the_cross_diffusion_matters_and_the_seed_rule_is_another_model(sfr_smok
     (["walk.rule=slipline"], "set [flow] drift = 'mcp'"),
     (["walk.rule=slipline", "flow.drift=mcp"], "at least 4 parts per step"),
     ([*SFR, "tracers.count=100"], "no tracers and no face tally yet"),
+    (["flow.drift=mcp", "walk.substeps=16", "flow.face_tally=true"],
+     "no tracers and no face tally yet"),
+    (["walk.substeps=4"], "with [flow] drift = 'vertical' takes whole steps"),
 ])
 def test_slipline_settings_the_silo_cannot_run_are_refused(assignments, words):
     with pytest.raises(ConfigError) as info:
