@@ -78,3 +78,24 @@ LINEAR_TRACERS = ["geometry.kind=linear_split_bottom", "geometry.width=30", "geo
 
 def linear_tracer_cfg(*extra):
     return config.load(assignments=LINEAR_TRACERS + list(extra))
+
+
+# the wedge hopper
+def hopper_geometry(*assignments):
+    from mcspot.geometries import make_geometry
+    return make_geometry(config.load(assignments=["geometry.kind=hopper", *assignments]))
+
+
+def hopper_continuum(geometry, table, factor: int = 4, rule=None):
+    """The sector continuum of the seed rule in the step ``table`` (or of ``rule``'s), on
+    the geometry's bins: [ρ, u_r, u_θ]."""
+    from mcspot.geometries import hopper as hp
+    from mcspot.kernels import SEED_RULE
+    fine = geometry.grid.refined(factor)
+
+    def moments_at(r, theta):
+        return hp.table_moments_polar(table, SEED_RULE if rule is None else rule,
+                                      geometry.step, geometry.backward, geometry.substeps,
+                                      r, theta)
+    rho, jr, jt = hp.solve_wedge_fokker_planck(fine, moments_at, 1.0)
+    return [hp.coarsen_by_area(fine, v, factor) for v in (rho, -jr, -jt)]

@@ -10,10 +10,12 @@ axis), r measured from the apex: the arcs are where the Mohr-Coulomb march start
 (docs/physics.md §9.3, §9.6).
 
 Spots enter on the orifice arc, uniform in θ (a radial source, the flow into a sink at the
-apex), walk with the seed rule ΔR = L (d̂ + ξ), d̂ ∝ (σ/P) b with b = ∇P − ρ_g g from the
-hopper's Mohr-Coulomb field (marched by characteristics from the flat free surface, or
-Jenike's radial field), are mirrored by the walls and reflected radially by the orifice
-arc, and leave at the top arc, where grains are fed. Grains flow the other way: u = −J.
+apex), walk by the seed rule ΔR = L (d̂ + ξ), d̂ ∝ (σ/P) b, or the slip-line rule (along α̂
+or β̂, chosen by the bias), b = ∇P − ρ_g g from the hopper's Mohr-Coulomb field (Jenike's
+radial field; the field marched by characteristics from the flat free surface is refused,
+docs/physics.md §9.8), in parts of a step if asked, are mirrored by the walls and
+reflected radially by the orifice arc, and leave at the top arc, where grains are fed.
+Grains flow the other way: u = −J.
 
 Fields on a polar (r, θ) grid about the apex (θ from the upward axis, positive toward +x):
 the spot density and the grain velocity's radial and angular components. Units as in the
@@ -38,11 +40,10 @@ from ..kernels.walk_box_rule import table_moment_field
 from ..kernels.walk_hopper import walk_hopper
 from ..physics.stress import slip_angle
 from ..physics import characteristics as chars, radial_stress, reference
-from ..physics.continuum import _couple
 from ..physics.grid import Grid
 from ..plotting import plt, save
 from .base import FRICTION_ANGLE, BenchWalk, Geometry, check_backward_fraction
-from .silo import SLIPLINE_MIN_SUBSTEPS as Silo_MIN_SUBSTEPS, Silo
+from .silo import SLIPLINE_MIN_SUBSTEPS, Silo
 
 STRESS_FIELDS = ("marched", "radial")
 RULES = {"seed": SEED_RULE, "slipline": SLIPLINE_RULE}
@@ -184,9 +185,9 @@ class Hopper(Geometry):
             raise ConfigError(f"[walk] rule = {fmt(c.walk.rule)}: the hopper walks a rule "
                               f"in the Mohr-Coulomb field; allowed for kind 'hopper': 'seed', "
                               f"'slipline'")
-        if c.walk.rule == "slipline" and c.walk.substeps < Silo_MIN_SUBSTEPS:
+        if c.walk.rule == "slipline" and c.walk.substeps < SLIPLINE_MIN_SUBSTEPS:
             raise ConfigError(f"[walk] substeps = {c.walk.substeps}: the slip-line walk needs "
-                              f"at least {Silo_MIN_SUBSTEPS} parts per step (docs/physics.md "
+                              f"at least {SLIPLINE_MIN_SUBSTEPS} parts per step (docs/physics.md "
                               f"§9.9)")
         check_backward_fraction(c)
         if c.flow.stress == "radial":
@@ -444,7 +445,7 @@ class Hopper(Geometry):
         field = "Jenike's radial MCP field"
         return [BenchWalk("seed", (), 1.0, _numpy_walk, kernels_bench.draw_like_box_walk,
                           field),
-                BenchWalk("slipline", ("walk.substeps=16",), 0.25, _numpy_walk,
+                BenchWalk("slipline", ("walk.substeps=16",), 0.1, _numpy_walk,
                           _draws_slipline, field + ", 16 parts per step")]
 
 

@@ -5,7 +5,9 @@ z = height. Spots enter uniformly across the orifice, walk up with drift d̂ = �
 the walls and the bottom, and leave at the free surface. Grains flow the other way.
 ``[flow] drift = "mcp"`` replaces d̂ = ẑ by the seed rule's d̂ ∝ (σ/P) b from the silo's
 Mohr-Coulomb field marched by characteristics, active state, b = ∇P − ρ_g g
-(docs/physics.md §9.7); the walk and the continuum read the same node field.
+(docs/physics.md §9.7); the walk and the continuum read the same node field. In that field
+``[walk] rule = "slipline"`` walks the stochastic flow rule along the slip lines, and
+either rule can be walked in parts of a step (``[walk] substeps``, §9.9).
 
 Units: lengths in grain diameters, time in spot steps. Spots are injected at the configured
 ``discharge`` per step; the grain area displaced per unit of spot displacement is taken as
@@ -85,7 +87,7 @@ class RealizationSums:
     # ``content_change`` are 0
     crossings: dict | None = None
     content_change: np.ndarray | None = None
-    walk_parts: int | None = None       # a walk in parts (the slip-line rule's)
+    walk_parts: int | None = None       # a walk in parts (``Silo.in_parts``)
 
     def counters(self) -> dict[str, int]:
         """Whole-number tallies of the realization, summed over the ensemble."""
@@ -597,7 +599,7 @@ class Silo(Geometry):
         mcp = ("flow.drift=mcp",)
         return [BenchWalk("seed", (), 1.0, _numpy_walk, _draws),
                 BenchWalk("seed", mcp, 1.0, _numpy_walk, _draws, "MCP field"),
-                BenchWalk("slipline", (*mcp, "walk.substeps=16"), 0.25, _numpy_table_walk,
+                BenchWalk("slipline", (*mcp, "walk.substeps=16"), 0.1, _numpy_table_walk,
                           _draws_slipline, "MCP field, 16 parts per step")]
 
     def bench_tracers(self) -> BenchTracers:

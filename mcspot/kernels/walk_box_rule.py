@@ -1,8 +1,8 @@
-"""2D spot walks in the silo's box by either walk rule, from a table of step parameters on
-nodes: the slip-line rule in the silo's Mohr-Coulomb field (and the seed rule, from the
-same kind of table). Reflecting side walls and bottom, absorbing top, midpoint credits,
-exactly as ``walk2d.walk_box`` (whose step and credit helpers it uses); no tracers and no
-face tally.
+"""2D spot walks in the silo's box by either walk rule, in parts of a step, from a table of
+step parameters on nodes: the slip-line rule in the silo's Mohr-Coulomb field, and the
+seed rule in parts there. Reflecting side walls and bottom, absorbing top, midpoint
+credits, as ``walk2d.walk_box`` (whose fold, ``box_step``, it uses); no tracers and no
+face tally. The wedge hopper's walk (``walk_hopper``) reads its rows the same way.
 
 A table row holds the rule's five step parameters (``steps.row_of``): the seed rule's
 (d_x, d_z, 0, 0, 0) or the slip-line rule's (α̂_x, α̂_z, β̂_x, β̂_z, p_α), each line turned

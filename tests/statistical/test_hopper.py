@@ -11,7 +11,7 @@
   xfail); in parts of a step the disagreement falls (the finite step's error).
 - The stochastic flow rule (the slip-line rule) in the same field, in 64 parts per step,
   agrees with its continuum (cross diffusion included); in 4 parts it does not (power).
-- Settings the hopper cannot run are refused in one line.
+(The fold, the solver's conservation and the refused settings: tests/unit/test_hopper.py.)
 """
 import math
 
@@ -20,18 +20,14 @@ import pytest
 
 from mcspot import config
 from mcspot.analysis.compare import compare, compare_field
-from mcspot.config import ConfigError
-from mcspot.geometries import hopper as hp, make_geometry
 from mcspot.io.results import read_result
 from mcspot.kernels import SEED_RULE
-from mcspot.kernels.walk_hopper import fold_into_wedge, walk_hopper
-from helpers import pooled_run
+from mcspot.kernels.walk_hopper import walk_hopper
+from helpers import hopper_continuum, hopper_geometry, pooled_run
+
+pytestmark = pytest.mark.slow
 
 THRESHOLD = 1e-3 / 4
-
-
-def hopper(*assignments):
-    return make_geometry(config.load(assignments=["geometry.kind=hopper", *assignments]))
 
 
 def tilted_drift(geometry, tilt: float):
@@ -63,54 +59,9 @@ def walk_fields(geometry, table, realizations: int, spots: int):
     return np.array(out)
 
 
-def continuum_of(geometry, table, factor: int = 4, rule=None):
-    """The sector continuum of the seed rule in ``table`` (or of ``rule``'s), on the bins."""
-    fine = geometry.grid.refined(factor)
-
-    def moments_at(r, theta):
-        return hp.table_moments_polar(table, SEED_RULE if rule is None else rule,
-                                      geometry.step, geometry.backward, geometry.substeps,
-                                      r, theta)
-    rho, jr, jt = hp.solve_wedge_fokker_planck(fine, moments_at, 1.0)
-    return [hp.coarsen_by_area(fine, v, factor) for v in (rho, -jr, -jt)]
-
-
-def test_fold_puts_every_point_inside_and_keeps_the_vectors_length():
-    g = hopper()
-    ex, eq = math.sin(g.half_angle), math.cos(g.half_angle)
-    rng = np.random.default_rng(3)
-    for _ in range(2000):
-        x, q = rng.normal(0, 30, 2)
-        vx, vq = rng.normal(0, 1, 2)
-        fx, fq, wx, wq = fold_into_wedge(x, q, vx, vq, ex, eq, g.r_in)
-        r, theta = math.hypot(fx, fq), math.atan2(fx, fq)
-        assert abs(theta) <= g.half_angle + 1e-12 and r >= g.r_in - 1e-12
-        assert math.isclose(math.hypot(wx, wq), math.hypot(vx, vq), rel_tol=1e-12)
-        inside = abs(math.atan2(x, q)) <= g.half_angle and math.hypot(x, q) >= g.r_in
-        if inside:
-            assert (fx, fq, wx, wq) == (x, q, vx, vq)
-        elif abs(math.atan2(x, q)) <= g.half_angle:      # only the arc: along the ray
-            assert math.isclose(math.atan2(fx, fq), math.atan2(x, q), abs_tol=1e-12)
-            assert math.isclose(r, 2 * g.r_in - math.hypot(x, q), rel_tol=1e-12)
-
-
-def test_sector_continuum_carries_the_discharge_through_every_arc():
-    """The face fluxes conserve the discharge exactly; the bins' u_r (cell-centred, then
-    averaged over the bin) carries it to second order in the cell size."""
-    g = hopper()
-    errors = []
-    for factor in (2, 4, 8):
-        rho, ur, ut = continuum_of(g, g.step_table(), factor)
-        assert np.all(rho > 0)
-        through = -(ur * g.grid.r[:, None] * g.grid.htheta).sum(axis=1)
-        errors.append(np.abs(through - 1.0).max())
-    assert errors[0] < 5e-3
-    assert 3.5 < errors[0] / errors[1] < 4.5 and 3.5 < errors[1] / errors[2] < 4.5, errors
-
-
 @pytest.fixture(scope="module")
 def radial_walk():
-    g = hopper()
+    g = hopper_geometry()
     return g, walk_fields(g, tilted_drift(g, 0.0), 8, 20000)
 
 
@@ -118,7 +69,7 @@ def test_radial_drift_walk_agrees_with_its_continuum_and_is_radial_mass_flow(rad
     g, fields = radial_walk
     mask = g.comparison_mask(config.load(assignments=["geometry.kind=hopper"]).compare)
     mean, sem = fields.mean(axis=0), fields.std(axis=0, ddof=1) / math.sqrt(len(fields))
-    right = continuum_of(g, tilted_drift(g, 0.0))
+    right = hopper_continuum(g, tilted_drift(g, 0.0))
     for k, name in enumerate(("spot_density", "velocity_r", "velocity_theta")):
         f = compare_field(name, mean[..., k], sem[..., k], len(fields), right[k], mask,
                           THRESHOLD)
@@ -127,7 +78,7 @@ def test_radial_drift_walk_agrees_with_its_continuum_and_is_radial_mass_flow(rad
     assert -1.1 < a["ray_exponent_min"] and a["ray_exponent_max"] < -0.9, a
     assert a["angle_ratio"] < 0.02, a
     # power: a drift tilted toward the walls by 0.1 at the walls is a different continuum
-    wrong = continuum_of(g, tilted_drift(g, 0.1))
+    wrong = hopper_continuum(g, tilted_drift(g, 0.1))
     f = compare_field("spot_density", mean[..., 0], sem[..., 0], len(fields), wrong[0], mask,
                       THRESHOLD)
     assert not f.agree and f.p_value < 1e-10, f
@@ -150,7 +101,7 @@ def test_seed_rule_in_jenikes_field_has_radial_streamlines_but_not_radial_mass_f
         assert low < -1.8 and high > -0.5, (who, low, high)     # walls fed, axis drained
         assert c.analysis[f"angle_ratio_{who}"] < 0.1
     # the radial drift's walk, at the same size, is radial mass flow (the contrast)
-    g = hopper()
+    g = hopper_geometry()
     fields = walk_fields(g, tilted_drift(g, 0.0), 6, 10000).mean(axis=0)
     a = g.radial_flow(fields[..., 1], fields[..., 2])
     assert a["ray_exponent_max"] - a["ray_exponent_min"] < 0.3, a
@@ -171,7 +122,6 @@ def hopper_run(tmp_path_factory, *assignments):
     return compare(read_result(path))
 
 
-@pytest.mark.slow
 def test_seed_rule_in_jenikes_field_converges_to_its_continuum_in_parts(tmp_path_factory):
     """The disagreement is the finite step's: in n parts (the same moments per step) the
     excess χ² falls, field by field, at least threefold from 1 to 16 parts (measured: 3.6
@@ -184,7 +134,6 @@ def test_seed_rule_in_jenikes_field_converges_to_its_continuum_in_parts(tmp_path
         assert a > b > c and c < a / 3, excess
 
 
-@pytest.mark.slow
 def test_sfr_in_jenikes_field_agrees_with_its_continuum_and_the_finite_part_error_shows(
         tmp_path_factory):
     sfr = ["walk.rule=slipline", "run.spots=6000"]
@@ -195,15 +144,3 @@ def test_sfr_in_jenikes_field_agrees_with_its_continuum_and_the_finite_part_erro
         assert a[f"ray_exponent_min_{who}"] < -1.6 and a[f"ray_exponent_max_{who}"] > -0.5
     coarse = hopper_run(tmp_path_factory, *sfr, "walk.substeps=4")     # the power check
     assert not coarse.agree
-
-
-@pytest.mark.parametrize("assignment, words", [
-    ("flow.stress=marched", "toward the apex"),
-    ("walk.rule=slipline", "at least 4 parts per step"),
-    ("geometry.height=3", "deeper than two steps"),
-    ("material.wall_friction_angle=40", "must not exceed [material] friction_angle"),
-])
-def test_settings_the_hopper_cannot_run_are_refused_in_one_line(assignment, words):
-    with pytest.raises(ConfigError) as info:
-        config.load(assignments=["geometry.kind=hopper", assignment])
-    assert words in str(info.value) and "\n" not in str(info.value)

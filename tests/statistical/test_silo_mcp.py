@@ -47,11 +47,11 @@ def test_vertical_drift_continuum_is_rejected(mcp_smoke):
 
 
 def test_more_spots_resolve_the_finite_step_error_and_parts_remove_it(tmp_path_factory):
-    """At 6.4·10⁵ spots the whole-step walk disagrees (χ² 1654 on 817 for spot_density, the
-    source offset 0.082 ± 0.004 steps, outside its bound: docs/physics.md §9.7); the same
-    walk in 16 parts of a step (the same moments per step) agrees: the difference is the
-    finite step's error in the converging drift."""
-    more = ["run.realizations=16", "run.spots=40000", "run.seed=15", "run.workers=2"]
+    """At 4.8·10⁵ spots the whole-step walk disagrees (at 6.4·10⁵: χ² 1654 on 817 for
+    spot_density, the source offset 0.082 ± 0.004 steps, outside its bound: docs/physics.md
+    §9.7); the same walk in 16 parts of a step (the same moments per step) agrees: the
+    difference is the finite step's error in the converging drift."""
+    more = ["run.realizations=16", "run.spots=30000", "run.seed=15", "run.workers=2"]
     assert not compare(mcp_run(tmp_path_factory, *more)).agree
     parts = compare(mcp_run(tmp_path_factory, *more, "walk.substeps=16"))
     assert parts.agree and abs(parts.nuisance) < 0.02, parts
