@@ -40,6 +40,9 @@ def main(argv=None):
                    "file's)")
     p.add_argument("--free-volume", type=float, default=None, help="V_s (default: the run "
                    "file's)")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="a spot setting over the run file's (repeatable), e.g. "
+                   "relaxation.iterations=2")
     args = p.parse_args(argv)
     print(f"# python {' '.join(sys.argv)}")
     poured, reference, attrs = dem.read_dem_reference(args.reference)
@@ -53,7 +56,7 @@ def main(argv=None):
         settings.append(f"spot.step={args.step}")
     if args.free_volume:
         settings.append(f"spot.free_volume={args.free_volume}")
-    cfg = config.load(RUN_FILE, settings)
+    cfg = config.load(RUN_FILE, settings + args.set)
     g = make_geometry(cfg)
     print(f"# silo {silo.width:g} x {silo.thickness:g} d, slot {silo.orifice_width:g} d, {n} "
           f"grains; drain {target} grains ({args.fraction:g})")

@@ -80,6 +80,9 @@ def main(argv=None):
     p.add_argument("--figure", default="docs/silo3d_vs_dem.png")
     p.add_argument("--step", type=float, help="skip the calibration of L: this spot step")
     p.add_argument("--free-volume", type=float, help="skip the calibration of V_s: this one")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="a spot setting over the run file's (repeatable), e.g. "
+                   "relaxation.iterations=2")
     args = p.parse_args(argv)
     os.makedirs(args.work, exist_ok=True)
     lines = [f"# python {' '.join(sys.argv)}", ""]
@@ -116,7 +119,7 @@ def main(argv=None):
         fraction (the spots from a pilot realization's grains per spot)."""
         settings = base + [f"spot.step={step}", f"spot.free_volume={free_volume}",
                            f"grains.initial={dem_path}", f"run.realizations={realizations}",
-                           f"run.workers={args.workers}"]
+                           f"run.workers={args.workers}", *args.set]
         pilot = make_geometry(config.load(RUN_FILE, settings + ["run.spots=2000"]))
         rng = np.random.default_rng(1)
         positions, diameters = pilot.initial_packing(rng)
