@@ -40,6 +40,7 @@ from ..kernels.walk_box_rule import table_moment_field
 from ..kernels.walk_hopper import walk_hopper
 from ..physics.stress import slip_angle
 from ..physics import characteristics as chars, radial_stress, reference
+from ..physics.continuum import add_stencil_flux, cross_diffusion_stencil
 from ..physics.grid import Grid
 from ..plotting import plt, save
 from .base import FRICTION_ANGLE, BenchWalk, Geometry, check_backward_fraction
@@ -478,15 +479,6 @@ def table_moments_polar(table, rule: int, step: float, backward: float, substeps
     return out.reshape(*shape, 5)
 
 
-def _stencil_add(rows, cols, vals, before, after, cells, coefs, area):
-    """The face fluxes F = Σ_k coefs[:, k] ρ[cells[:, k]] through faces of ``area`` that
-    leave cells ``before`` and enter ``after`` (flat indices), into the COO lists."""
-    for cell, sign in ((before, 1.0), (after, -1.0)):
-        rows.append(np.repeat(cell, cells.shape[1]))
-        cols.append(cells.ravel())
-        vals.append((sign * np.asarray(area)[..., None] * coefs).ravel())
-
-
 def _wedge_face_stencils(grid: Grid, moments_at):
     """The interior faces' flux densities of J = m ρ − ∇·(D ρ), D = C/2, in polar
     components, each as (before, after, cells, coefficients, area) over flat cell indices:
@@ -495,9 +487,9 @@ def _wedge_face_stencils(grid: Grid, moments_at):
         J_θ = m_θ ρ̄ − ∂_r T_rθ − (1/r) ∂_θ T_θθ − 2 T_rθ / r,    T = D ρ,
 
     m at the face's midpoint, D at the cell centres; the derivative along a face by the
-    difference of the two cells, across it by the two cells' central differences. Mirror
-    images beyond the walls (θ = ±θ_w) and the orifice arc carry −T_rθ (a mirror flips the
-    cross component); the absorbing top arc's odd image −T (ρ = 0 there)."""
+    difference of the two cells, across it by the two cells' central differences
+    (``continuum.cross_diffusion_stencil``: mirror images beyond the walls θ = ±θ_w and
+    the orifice arc carry −T_rθ, the absorbing top arc's odd image −T, ρ = 0 there)."""
     nr, nt = grid.shape
     hr, ht = grid.hx, grid.hz
     r_f, t_f = grid.x_edges, grid.z_edges
@@ -515,15 +507,9 @@ def _wedge_face_stencils(grid: Grid, moments_at):
     cells = [index[i, j], index[i + 1, j]]
     coefs = [0.5 * m_r + d_rr[i, j] / hr - 0.5 * (d_rr[i, j] - d_tt[i, j]) / rf,
              0.5 * m_r - d_rr[i + 1, j] / hr - 0.5 * (d_rr[i + 1, j] - d_tt[i + 1, j]) / rf]
-    for di in (0, 1):
-        for dj, sign in ((1, -1.0), (-1, 1.0)):
-            jj = j + dj
-            parity = np.where((jj < 0) | (jj >= nt), -1.0, 1.0)
-            jj = np.clip(jj, 0, nt - 1)
-            cells.append(index[i + di, jj])
-            coefs.append(sign * parity * d_rt[i + di, jj] / (4.0 * ht * rf))
-    out.append((index[i, j], index[i + 1, j], np.stack(cells, 1), np.stack(coefs, 1),
-                rf * ht))
+    _, _, cross_cells, cross = cross_diffusion_stencil(d_rt, 0, ht)    # −∂_θ T_rθ, same order
+    out.append((index[i, j], index[i + 1, j], np.hstack([np.stack(cells, 1), cross_cells]),
+                np.hstack([np.stack(coefs, 1), cross / rf[:, None]]), rf * ht))
     # θ faces between (i, j) and (i, j + 1)
     i, j = (a.ravel() for a in np.meshgrid(np.arange(nr), np.arange(nt - 1), indexing="ij"))
     rc, tf = r_c[i], t_f[1:-1][j]
@@ -531,14 +517,10 @@ def _wedge_face_stencils(grid: Grid, moments_at):
     cells = [index[i, j], index[i, j + 1]]
     coefs = [0.5 * m_t + d_tt[i, j] / (rc * ht) - d_rt[i, j] / rc,
              0.5 * m_t - d_tt[i, j + 1] / (rc * ht) - d_rt[i, j + 1] / rc]
-    for dj in (0, 1):
-        for di, sign in ((1, -1.0), (-1, 1.0)):
-            ii = i + di
-            parity = np.where((ii < 0) | (ii >= nr), -1.0, 1.0)
-            ii = np.clip(ii, 0, nr - 1)
-            cells.append(index[ii, j + dj])
-            coefs.append(sign * parity * d_rt[ii, j + dj] / (4.0 * hr))
-    out.append((index[i, j], index[i, j + 1], np.stack(cells, 1), np.stack(coefs, 1), hr))
+    before, _, cross_cells, cross = cross_diffusion_stencil(d_rt, 1, hr)   # −∂_r T_rθ
+    order = np.argsort(before)          # into the order of the faces above (C order of i, j)
+    out.append((index[i, j], index[i, j + 1], np.hstack([np.stack(cells, 1), cross_cells[order]]),
+                np.hstack([np.stack(coefs, 1), cross[order]]), hr))
     return out, d_rr
 
 
@@ -555,7 +537,7 @@ def solve_wedge_fokker_planck(grid: Grid, moments_at, discharge: float):
     stencils, d_rr = _wedge_face_stencils(grid, moments_at)
     rows, cols, vals = [], [], []
     for before, after, cells, coefs, area in stencils:
-        _stencil_add(rows, cols, vals, before, after, cells, coefs, area)
+        add_stencil_flux(rows, cols, vals, before, after, cells, coefs, area)
     top = np.arange(nr * nt).reshape(nr, nt)[-1, :]
     rows.append(top)
     cols.append(top)

@@ -11,6 +11,7 @@ bilinearly, in the walk and in the continuum's moments alike.
 """
 import numpy as np
 
+from .fold import bin_index
 from .jit import inline_kernel, kernel
 from .steps import bilinear_cell, part_sizes, rule_moments, rule_part
 from .walk2d import box_step
@@ -85,8 +86,8 @@ def walk_box_table(rng, n_spots, step, backward, substeps, rule, box, table, bin
             n += 1
             xe, ze, mx, mz, px, pz = box_step(x, z, sx, sz, x_left, x_right, z_bottom)
             if mz < z_top:
-                ix = min(max(int((mx - bins_x0) * inv_hx), 0), sums.shape[0] - 1)
-                iz = min(max(int((mz - bins_z0) * inv_hz), 0), sums.shape[1] - 1)
+                ix = bin_index(mx, bins_x0, inv_hx, sums.shape[0])
+                iz = bin_index(mz, bins_z0, inv_hz, sums.shape[1])
                 sums[ix, iz, 0] += weight
                 sums[ix, iz, 1] += px * sx
                 sums[ix, iz, 2] += pz * sz

@@ -37,6 +37,16 @@ def _couple(rows, cols, vals, p, e, coef_p, coef_e, area) -> None:
         vals.append(np.broadcast_to(v * area, a.shape).ravel())
 
 
+def add_stencil_flux(rows, cols, vals, before, after, cells, coefs, area) -> None:
+    """Matrix entries of face fluxes F = Σ_k coefs[:, k] ρ[cells[:, k]] through faces of
+    ``area`` (a scalar or one per face) that leave cells ``before`` and enter ``after``
+    (flat indices), appended to the COO lists (``_couple`` for a stencil of any width)."""
+    for cell, sign in ((before, 1.0), (after, -1.0)):
+        rows.append(np.repeat(cell, cells.shape[1]))
+        cols.append(cells.ravel())
+        vals.append((sign * np.asarray(area)[..., None] * coefs).ravel())
+
+
 def solve_box_fokker_planck(grid: Grid, moments: np.ndarray, bottom_source: np.ndarray) -> ContinuumSolution:
     """Steady state in a box: no flux through the side walls and the bottom except the
     prescribed ``bottom_source`` (spots per step entering through each bottom cell face),
@@ -45,7 +55,7 @@ def solve_box_fokker_planck(grid: Grid, moments: np.ndarray, bottom_source: np.n
     ``moments[ix, iz]`` = (m_x, m_z, C_xx, C_xz, C_zz) of the step at each cell centre.
     A cross term D_xz = C_xz / 2 (the slip-line rule's) adds −∂_z(D_xz ρ) to the x faces'
     flux and −∂_x(D_xz ρ) to the z faces', central differences over the four cells around
-    each face (``_cross_diffusion``); the seed rule has none, and then nothing is added.
+    each face (``cross_diffusion_stencil``); the seed rule has none, and then nothing is added.
     """
     nx, nz = grid.shape
     hx, hz = grid.hx, grid.hz
@@ -69,11 +79,8 @@ def solve_box_fokker_planck(grid: Grid, moments: np.ndarray, bottom_source: np.n
     cross = np.any(dxz != 0.0)
     if cross:
         for axis, area, spacing in ((0, hz, hz), (1, hx, hx)):
-            p, e, k, c = _cross_diffusion(dxz, axis, spacing)
-            for cell, sign in ((p, 1.0), (e, -1.0)):      # leaves p, enters e
-                rows.append(np.repeat(cell, k.shape[1]))
-                cols.append(k.ravel())
-                vals.append((sign * area * c).ravel())
+            add_stencil_flux(rows, cols, vals, *cross_diffusion_stencil(dxz, axis, spacing),
+                             area)
 
     a = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(nx * nz, nx * nz))
@@ -88,27 +95,29 @@ def solve_box_fokker_planck(grid: Grid, moments: np.ndarray, bottom_source: np.n
     m_face = 0.5 * (mz[:, :-1] + mz[:, 1:])
     fz[:, 1:-1] = m_face * 0.5 * (rho[:, :-1] + rho[:, 1:]) - (dzz[:, 1:] * rho[:, 1:] - dzz[:, :-1] * rho[:, :-1]) / hz
     if cross:
-        _, _, k, c = _cross_diffusion(dxz, 0, hz)
+        _, _, k, c = cross_diffusion_stencil(dxz, 0, hz)
         fx[1:-1, :] += (c * rho.ravel()[k]).sum(axis=1).reshape(nx - 1, nz)
-        _, _, k, c = _cross_diffusion(dxz, 1, hx)
+        _, _, k, c = cross_diffusion_stencil(dxz, 1, hx)
         fz[:, 1:-1] += (c * rho.ravel()[k]).sum(axis=1).reshape(nz - 1, nx).T
     fz[:, 0] = bottom_source / hx
     fz[:, -1] = 2.0 * dzz[:, -1] * rho[:, -1] / hz
     return ContinuumSolution(grid, rho, 0.5 * (fx[:-1] + fx[1:]), 0.5 * (fz[:, :-1] + fz[:, 1:]))
 
 
-def _cross_diffusion(dxz: np.ndarray, axis: int, h: float):
+def cross_diffusion_stencil(dxz: np.ndarray, axis: int, h: float):
     """The cross-diffusion part of the interior faces' flux densities normal to ``axis``
     (0: the x faces, 1: the z faces), as (cell before, cell after, cells k, coefficients
     c): flux = Σ c ρ[k] over the four cells around the face, −∂(D_xz ρ) along the other
     axis by central differences (its spacing ``h``), the two cells' mean. Beyond the walls
     and the bottom the mirror image has −D_xz ρ (a mirror flips D_xz); beyond the top the
     absorbing surface's odd image −D_xz ρ too (ρ = 0 on it). Cells in flat (C-order)
-    indices of the (nx, nz) grid."""
+    indices of the (nx, nz) grid; the x faces in C order of their cell before, the z faces
+    in C order of the transposed grid. The wedge hopper's (r, θ) grid has the same images
+    (mirrors at its walls and orifice arc, the absorbing top arc) and uses it too."""
     nx, nz = dxz.shape
     index = np.arange(nx * nz).reshape(nx, nz)
     if axis == 1:                       # the z faces: swap the roles of x and z
-        p, e, k, c = _cross_diffusion(dxz.T, 0, h)
+        p, e, k, c = cross_diffusion_stencil(dxz.T, 0, h)
         swapped = index.T.ravel()
         return swapped[p], swapped[e], swapped[k], c
     i, j = np.meshgrid(np.arange(nx - 1), np.arange(nz), indexing="ij")

@@ -24,7 +24,9 @@ couette_fluidity.toml and split_bottom_fluidity.toml added; the three silo files
 Mohr-Coulomb drift's settings in their stored configuration ([flow] drift, [material]
 friction_angle, wall_friction_angle, state; issue 15; only the config_json attribute
 changed, every dataset and every other attribute unchanged); silo3d.toml and
-silo3d_small.toml added (issue 14); hopper.toml and hopper_slipline.toml added (issue 15).
+silo3d_small.toml added (issue 14); hopper.toml and hopper_slipline.toml added (issue 15;
+hopper_slipline.toml re-pinned when the wedge solver took the box solver's cross-diffusion
+stencil: its continuum moved by at most 5e-14 relative, the Monte Carlo not at all).
 """
 from __future__ import annotations
 
@@ -46,7 +48,7 @@ PINNED = {
     "silo3d.toml": "9ecd62bbfa2912c00d694bbf5706d80fb97387208d16c36e22320b8910bbfb35",
     "silo3d_small.toml": "468c5aa2aad7fff70a0e06d20850c3c3af44e30be2578a03ab23c34fb265345f",
     "hopper.toml": "d59e8c1f78a3ba4002a958ce880dc72d6bd6c4e63bf14ac42a63e1953eb192cb",
-    "hopper_slipline.toml": "11617df49c1638f8b8f91a7c802d67d75547d4682d0fd43d8fbcbbd298c8fbf7",
+    "hopper_slipline.toml": "6b880878d79472dda9c76099b3e8847b41684b91967c97b5e9a96ac08c61750e",
     "couette.toml": "ebe51d419794941354c3f7df8498a9238eb05717ca3cc706ebde6dd7ed37a74a",
     "couette_fluidity.toml": "24e264d7e7e78cc489fe4db537087bcc0326e9a153a8f9ed215268d7658fad67",
     "couette_slipline.toml": "021ca4d53290253d47959c500fff6984db8c1c7da67e9f8207cda0a314480981",
