@@ -38,7 +38,11 @@ CASES = [("substeps 4, relaxed", ["walk.substeps=4", "relaxation.enabled=true"])
                                 "spot.step=1.788", "spot.free_volume=0.3005"]),
          ("calibrated, cap 2", ["walk.substeps=1", "relaxation.enabled=true",
                                 "spot.step=1.788", "spot.free_volume=0.3005",
-                                "relaxation.iterations=2"])]
+                                "relaxation.iterations=2"]),
+         # the same with [relaxation] mobile = "shell_first" and its calibrated V_s
+         ("calibrated shell_first", ["walk.substeps=1", "relaxation.enabled=true",
+                                     "spot.step=1.788", "spot.free_volume=0.2597",
+                                     "relaxation.mobile=shell_first"])]
 
 # run in a fresh process with PYTHONPATH = the tree measured
 MEASURE = """
@@ -85,6 +89,8 @@ def main() -> None:
     p.add_argument("--spots", type=int, default=2000)
     p.add_argument("--before", metavar="REV", help="also time git revision REV")
     p.add_argument("--repeat", type=int, default=1, help="runs per case and tree (medians)")
+    p.add_argument("--case", action="append", default=[], metavar="TEXT",
+                   help="only the cases whose name contains TEXT (repeatable)")
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "results" /
                                          "silo3d_walk_cost.txt"))
     args = p.parse_args()
@@ -109,6 +115,8 @@ def main() -> None:
                      "(discharged, iterations/part: before | after)")
         try:
             for name, settings in CASES:
+                if args.case and not any(text in name for text in args.case):
+                    continue
                 olds, news = [], []
                 for _ in range(args.repeat):
                     if before:

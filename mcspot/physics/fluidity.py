@@ -633,9 +633,13 @@ def _newton(prob, om, g, tol, log_tol, max_iterations, max_log_step, history):
         du = float(np.abs(om_new - om).max())
         g = g_new
         om = om_new
-        # a limit cycle (cells at yield flipping branch): damp the steps
+        # a limit cycle (cells at yield flipping branch): damp the steps; once the change
+        # falls fast again, the cycle is broken: undamp them (a step size stuck at its
+        # floor crawls, and where it was reached depends on round-off)
         if len(history) >= 2 and du < 1e-2 and du > 0.7 * history[-1][1]:
             relax = max(0.5 * relax, 1.0 / 64)
+        elif history and du < 0.5 * history[-1][1]:
+            relax = min(2.0 * relax, 1.0)
         history.append((it, du, dl))
         settled = settled + 1 if du < tol and (log_tol is None or dl < log_tol) else 0
         if settled >= 2:

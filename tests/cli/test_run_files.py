@@ -32,7 +32,20 @@ its planar setting); the three grain files when the final packing's bulk came to
 the lowest column top instead of the highest grain (only the bulk statistics changed: the
 /analysis and /run attributes of the bulk fraction, g(r)'s peak, the contact number and the
 hexatic order); and again for [relaxation] mobile in their stored configuration (only the
-config_json attribute changed).
+config_json attribute changed); fourteen files
+(couette_fluidity, hopper, hopper_slipline, linear_split_bottom_normalised, silo,
+silo_tracers, silo_tracers_scale, silo3d, silo3d_small, silo_disks and the four
+split_bottom files other than split_bottom_closed) when the runs came to be made with
+OpenBLAS's Haswell kernels (below; they had been
+taken on a machine whose OpenBLAS chose its SkylakeX kernels, which round differently from
+the Haswell and Zen kernels: the continuum at 1e-14 relative, and through it the analysis
+attributes and, where the walk reads a solved quantity, the fields at the same level).
+
+OpenBLAS picks its kernels by the CPU it finds, and its kernels round differently, so the
+quick runs force one set (``OPENBLAS_CORETYPE=Haswell``: any x86-64 CPU with AVX2 runs
+them) and a pin holds on every such machine. Re-take a pin the same way:
+``OPENBLAS_CORETYPE=Haswell mcspot run runs/X.toml --quick -q --workers 1 -o f.h5``, then
+``result_digest("f.h5")``.
 """
 from __future__ import annotations
 
@@ -48,29 +61,29 @@ import pytest
 from matplotlib import image
 
 PINNED = {
-    "silo.toml": "0c138153b5d2469a0a72e1271b8f00de8d030e9e0b634f36e7c09228d04b13cc",
-    "silo_tracers.toml": "236b9d1861c81486572e787805c2647f5438b0e274d077fa64b74cdcb06c2d5c",
-    "silo_tracers_scale.toml": "56994e65bd5d1d2d89e7f2281e58cedb8d1999df1d140cffa94e1c88941ea2e2",
-    "silo3d.toml": "5bc9bc8b0f1cb5e850087a1b9ea2edceb8919bf7c139ce43c6ad1d18fc9b2f26",
-    "silo3d_small.toml": "20f0ad0db5530f2b21739b7f59d9a0ec9b1588de5ae28f8d1d64e36fb66b5e35",
-    "silo_disks.toml": "924bde7ebe6fbbab4f5fd1adc5bce4046ce1571f6d6935b3023f6d2433c2dfce",
-    "hopper.toml": "d59e8c1f78a3ba4002a958ce880dc72d6bd6c4e63bf14ac42a63e1953eb192cb",
-    "hopper_slipline.toml": "6b880878d79472dda9c76099b3e8847b41684b91967c97b5e9a96ac08c61750e",
+    "silo.toml": "c18316eda9843f03085da378e5c9d833027d4e4f3519e713890cf6861043df42",
+    "silo_tracers.toml": "a9bf160f36ccc859afac28f7b7471c54f30f1e576633765b1167adfd46934fe6",
+    "silo_tracers_scale.toml": "614cf57ca7b521a49dfbab8c5af946943c9161523caab446b9c016b3584c28bd",
+    "silo3d.toml": "296339433556916de7dfc26d9ebe6ae1715bd4eee77e0f4644942922bed82dbf",
+    "silo3d_small.toml": "f729a2c89ccc272e7b03b12f40d557e471862e2bfe0fae98ac05300f378ffc2e",
+    "silo_disks.toml": "613c1b57324d2b0ce46555d1343b637651f3008e34c4db45ca7778a18f493ab6",
+    "hopper.toml": "14a4ecab10989749919e39c3910466efc9ea753af07e0f402dcbdc1e3e6d04a9",
+    "hopper_slipline.toml": "05a9fa3cf66b176fb3bebb398e8a07d9cb6edbbf1985f91f27460f244b73f8d4",
     "couette.toml": "ebe51d419794941354c3f7df8498a9238eb05717ca3cc706ebde6dd7ed37a74a",
-    "couette_fluidity.toml": "24e264d7e7e78cc489fe4db537087bcc0326e9a153a8f9ed215268d7658fad67",
+    "couette_fluidity.toml": "a683683697479df35b0dc878469a168861e2157c044db7ac5682c25e706ea70a",
     "couette_slipline.toml": "021ca4d53290253d47959c500fff6984db8c1c7da67e9f8207cda0a314480981",
     "couette_tracers.toml": "8bc625ac84cf551339552cb332006c6309fff582a09e6878edb85f9b6bc62c63",
     "linear_split_bottom.toml": "bd0c88cc010a74d46d8825946e92bcd16d63ed6c47a02c494161de38b34ab79a",
     "linear_split_bottom_normalised.toml":
-        "af06022457c9e85cdf15494f240145cca37e04734c4b0c9a4a33c528b9f961a5",
+        "5ffc6cddff53c149da086dac00efb1b015bc98ca7774dcf6ffa250ef76a29bdc",
     "linear_tracers.toml": "47861bc5d9b73d4b5ce6774f5a4daf5550a1a0855ad92d0dc2619d1308f12011",
-    "split_bottom.toml": "eae19082f2401789944a276cbc0c06542bc2cf475c51582113396f563370e025",
+    "split_bottom.toml": "fb685b2d041a76d46bbd36ca823166fc5850bb4eb55a5f7bbce7b36d654facb6",
     "split_bottom_closed.toml": "5fa83f48dade071dc5278d6f6bfb1ade5728d9da1d3689bd82052fa88c990c94",
     "split_bottom_fluidity.toml":
-        "c08626465f03056e77a6fcf46811fcef1c284a0bb0f8a5b3e667af9806977e09",
-    "split_bottom_inner.toml": "2dee912611eb8a068d7b22d7ea3504a75eebb32ac97e539157efe7fc43187f7f",
+        "13cda62f13a8261b0796cdd1103af589e6fca7ba94382f687e357e48f03e3071",
+    "split_bottom_inner.toml": "05c4ff3be83defbe55448c65d4e688e80bce4f201220056477266b6ddb975c2e",
     "split_bottom_slipline.toml":
-        "29a5bac8574c74a38d4d1a3c5d87b531906af4264caaab4fd7dc13e0f75c618f",
+        "b0371293ab6bf169e2edc92d7392e54fd7bbc5c03a06f6fd44298c7ecc1305bd",
 }
 # attributes that change from run to run
 EXEMPT = {"created", "compute_seconds", "wall_seconds", "figure_of_merit"}
@@ -117,11 +130,12 @@ def quick_runs(run_cli, repo, tmp_path_factory):
     """Each run file run once with --quick, figures on: name -> (process, output file); two
     at a time (each on one worker: the machine's two cores)."""
     folder = tmp_path_factory.mktemp("quick")
+    env = dict(os.environ, OPENBLAS_CORETYPE="Haswell")   # the kernels the pins were taken with
 
     def quick(name):
         path = folder / name.replace(".toml", ".h5")
         return name, (run_cli("run", f"{repo}/runs/{name}", "--quick", "-o", str(path), "-q",
-                              "--workers", "1"), path)
+                              "--workers", "1", env=env), path)
     with ThreadPoolExecutor(max_workers=2) as pool:
         return dict(pool.map(quick, RUN_FILES))
 
