@@ -2,14 +2,35 @@
 figure (``figure(result, path)``) with these. Matplotlib runs without a display (Agg)."""
 from __future__ import annotations
 
+import importlib
 import os
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402,F401  (the geometries draw with it)
-import numpy as np  # noqa: E402
-from matplotlib.colors import LogNorm  # noqa: E402,F401
+
+
+class _Deferred:
+    """A module attribute imported on first use: pyplot takes a fifth of a second to
+    import, and most commands (a run without a figure, info, compare) never draw."""
+
+    def __init__(self, module: str, name: str | None = None):
+        self._module, self._name = module, name
+
+    def _target(self):
+        target = importlib.import_module(self._module)
+        return getattr(target, self._name) if self._name else target
+
+    def __getattr__(self, attribute):
+        return getattr(self._target(), attribute)
+
+    def __call__(self, *args, **kwargs):
+        return self._target()(*args, **kwargs)
+
+
+plt = _Deferred("matplotlib.pyplot")                 # the geometries draw with it
+LogNorm = _Deferred("matplotlib.colors", "LogNorm")
 
 
 def save(fig, path) -> str:

@@ -16,7 +16,9 @@
 3. The spot silo starts from the DEM's poured packing and drains the same fraction (the
    spots per realization from a pilot realization's grains per spot), and the two are
    compared field by field and on the packing statistics (``analysis.particles``).
-4. The figure: u_z(x) at three heights, the packing fraction across the silo, g(r) of the
+4. The grains crossing each height per grain discharged, for both (1 in a steady drain),
+   and how much of u_z's miss goes with it.
+5. The figure: u_z(x) at three heights, the packing fraction across the silo, g(r) of the
    final packings. Writes the table to --output and the figure to --figure.
 """
 from __future__ import annotations
@@ -164,12 +166,51 @@ def main(argv=None):
     lines.append("")
     c = compare_particle_runs(spot_file, dem_file)
     lines.append(format_particle_comparison(c))
+    lines.append("")
+    lines += flux_table(spot_file, dem_file, geometry)
     text = "\n".join(lines) + "\n"
     with open(args.output, "w") as fh:
         fh.write(text)
     print(text)
     print(f"wrote {args.output}")
     print(f"wrote {figure(spot_file, dem_file, geometry, b_dem, args.figure)}")
+
+
+def grain_flux(result, geometry):
+    """The grains crossing each bin row downwards per grain discharged: F(z) = −Σ_x φ u_z
+    h_x T / v̄ (v̄ the mean grain volume), 1 at every height in a steady drain, above 1 at z
+    where the packing below z compacts over the run; and the per-row rms of u_z."""
+    grid = result.grid
+    d = result.tracers["diameter"]
+    volume = float(np.mean(np.pi / 6.0 * d ** 3))
+    phi = result.fields["packing_fraction"].mean
+    u = result.fields["grain_velocity_z"].mean
+    inside = np.abs(grid.x) <= geometry.width / 2 - 1.0
+    flux = -np.nansum(phi * u, axis=0) * grid.hx * geometry.thickness / volume
+    return flux, inside
+
+
+def flux_table(spot, dem_file, geometry):
+    """F(z) of both runs at the compared heights, and u_z's rms difference before and after
+    each row of the spot run is rescaled by F_DEM/F_spot: what of the velocity miss is the
+    flux (the spots' compaction or dilation below z), and what is the profile's shape."""
+    grid = spot.grid
+    f_spot, inside = grain_flux(spot, geometry)
+    f_dem, _ = grain_flux(dem_file, geometry)
+    width = geometry.orifice_hi - geometry.orifice_lo
+    rows = [j for j in range(grid.shape[1]) if 2 * width <= grid.z[j] <= 9.5 * width]
+    out = ["grains crossing each height downwards per grain discharged (F = 1: a steady "
+           "drain), and u_z's rms difference over the DEM's rms in that row, as run and "
+           "with the spot row rescaled by F_DEM/F_spot (its shape alone):",
+           f"{'z (d)':>7}{'F spot':>9}{'F DEM':>9}{'rms':>8}{'shape':>8}"]
+    for j in rows:
+        a = spot.fields["grain_velocity_z"].mean[inside, j]
+        b = dem_file.fields["grain_velocity_z"].mean[inside, j]
+        scale = f_dem[j] / f_spot[j]
+        rms = math.sqrt(np.mean((a - b) ** 2) / np.mean(b ** 2))
+        shape = math.sqrt(np.mean((scale * a - b) ** 2) / np.mean(b ** 2))
+        out.append(f"{grid.z[j]:7.1f}{f_spot[j]:9.3f}{f_dem[j]:9.3f}{rms:8.3f}{shape:8.3f}")
+    return out
 
 
 def figure(spot, dem_file, geometry, b_dem, path):

@@ -10,7 +10,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import OptimizeWarning, curve_fit
 from scipy.special import erf, erfinv
-from scipy.stats import chi2 as chi2_distribution
 
 
 @dataclass(frozen=True)
@@ -24,7 +23,8 @@ class ErfFit:
 
     @property
     def p_value(self) -> float:
-        return float(chi2_distribution.sf(self.chi2, self.dof)) if self.dof > 0 else float("nan")
+        from scipy.stats import chi2   # scipy.stats takes 0.3 s to import: only when asked
+        return float(chi2.sf(self.chi2, self.dof)) if self.dof > 0 else float("nan")
 
 
 # The experiments (Fenistein and van Hecke, Nature 425, 256 (2003): glass beads of
