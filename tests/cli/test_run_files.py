@@ -39,7 +39,10 @@ split_bottom files other than split_bottom_closed) when the runs came to be made
 OpenBLAS's Haswell kernels (below; they had been
 taken on a machine whose OpenBLAS chose its SkylakeX kernels, which round differently from
 the Haswell and Zen kernels: the continuum at 1e-14 relative, and through it the analysis
-attributes and, where the walk reads a solved quantity, the fields at the same level).
+attributes and, where the walk reads a solved quantity, the fields at the same level);
+and the three grain files when [relaxation] mobile = "shell_first" became the default
+(issue 14: the moved ball held while its shell relaxes, then one iteration for all; every
+grain dataset moves).
 
 OpenBLAS picks its kernels by the CPU it finds, and its kernels round differently, so the
 quick runs force one set (``OPENBLAS_CORETYPE=Haswell``: any x86-64 CPU with AVX2 runs
@@ -64,9 +67,9 @@ PINNED = {
     "silo.toml": "c18316eda9843f03085da378e5c9d833027d4e4f3519e713890cf6861043df42",
     "silo_tracers.toml": "a9bf160f36ccc859afac28f7b7471c54f30f1e576633765b1167adfd46934fe6",
     "silo_tracers_scale.toml": "614cf57ca7b521a49dfbab8c5af946943c9161523caab446b9c016b3584c28bd",
-    "silo3d.toml": "296339433556916de7dfc26d9ebe6ae1715bd4eee77e0f4644942922bed82dbf",
-    "silo3d_small.toml": "f729a2c89ccc272e7b03b12f40d557e471862e2bfe0fae98ac05300f378ffc2e",
-    "silo_disks.toml": "613c1b57324d2b0ce46555d1343b637651f3008e34c4db45ca7778a18f493ab6",
+    "silo3d.toml": "53c4cf996693fd236cf8cd58eec171ed7d1989894e716d9b4d558ccc2038edf2",
+    "silo3d_small.toml": "760f94efca32e2c9c2c289e9b02c66862b809a5ef90d1f0065304d5b5ac515a5",
+    "silo_disks.toml": "abae72da9c4644e17b23ee7a348d94e44c015e827bdf12d2447d5045941eb41c",
     "hopper.toml": "14a4ecab10989749919e39c3910466efc9ea753af07e0f402dcbdc1e3e6d04a9",
     "hopper_slipline.toml": "05a9fa3cf66b176fb3bebb398e8a07d9cb6edbbf1985f91f27460f244b73f8d4",
     "couette.toml": "ebe51d419794941354c3f7df8498a9238eb05717ca3cc706ebde6dd7ed37a74a",

@@ -1,7 +1,11 @@
 """Disks under the spots (geometries/silo_disks.py, docs/physics.md §10.8): with ±20 %
 polydispersity the drained packing stays amorphous, while monodisperse disks, from
 deposits just as amorphous, crystallise (the power check: the hexatic order tells them
-apart). Each arm: 4 silos of 500 disks, a quarter drained."""
+apart). Each arm: 4 silos of 500 disks, a quarter drained, relaxed as Rycroft et al. do
+([relaxation] mobile = "all": every grain near the spot, the moved ball too, which anneals
+the packing most). Under the default "shell_first" the contrast is smaller: 1 200 spots
+drain a quarter there and leave poly 0.52-0.57 against mono 0.58-0.67 over 6 seeds
+(deposits 0.47-0.56), apart, but by 0.01."""
 import numpy as np
 import pytest
 
@@ -17,6 +21,7 @@ def hexatic(diameter_min, diameter_max, seeds=range(4)):
     cfg = config.load(assignments=[
         "geometry.kind=silo_disks", "geometry.width=16", "geometry.height=40",
         "geometry.orifice_width=4", "grains.count=500", "spot.free_volume=0.1",
+        "relaxation.mobile=all",
         f"grains.diameter_min={diameter_min}", f"grains.diameter_max={diameter_max}"])
     g = make_geometry(cfg)
     out = []
