@@ -179,7 +179,8 @@ def main(argv=None):
 def grain_flux(result, geometry):
     """The grains crossing each bin row downwards per grain discharged: F(z) = −Σ_x φ u_z
     h_x T / v̄ (v̄ the mean grain volume), 1 at every height in a steady drain, above 1 at z
-    where the packing below z compacts over the run; and the per-row rms of u_z."""
+    where the packing below z compacts over the run; and the mask of the bins a diameter
+    inside the walls, where flux_table compares u_z row by row."""
     grid = result.grid
     d = result.tracers["diameter"]
     volume = float(np.mean(np.pi / 6.0 * d ** 3))

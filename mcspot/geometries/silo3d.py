@@ -177,11 +177,12 @@ class Silo3D(Geometry):
                                   positive),
             "tolerance": Setting(0.01, float, "an overlap > 0 (grain diameters) below which "
                                  "the iterations stop", positive),
-            "mobile": Setting("shell_first", str, "'all' (every grain within R_s + shell relaxes, "
-                              "Rycroft et al.'s), 'shell' (only those the spot's block move "
-                              "did not move: the moved ball is held) or 'shell_first' (the "
-                              "shell as 'shell', then all of them for one iteration; "
-                              "docs/physics.md §10.5)",
+            "mobile": Setting("shell_first", str,
+                              "'all' (every grain within R_s + shell relaxes, Rycroft et "
+                              "al.'s), 'shell' (only those the spot's block move did not "
+                              "move: the moved ball is held) or 'shell_first' (the shell as "
+                              "'shell', then all of them for one iteration; docs/physics.md "
+                              "§10.5)",
                               lambda v: v in ("all", "shell", "shell_first")),
         },
         "dem": {
