@@ -39,10 +39,15 @@ CASES = [("substeps 4, relaxed", ["walk.substeps=4", "relaxation.enabled=true"])
          ("calibrated, cap 2", ["walk.substeps=1", "relaxation.enabled=true",
                                 "spot.step=1.788", "spot.free_volume=0.3005",
                                 "relaxation.iterations=2"]),
-         # the same with [relaxation] mobile = "shell_first" and its calibrated V_s
+         # the same with [relaxation] mobile = "shell_first" and its V_s of
+         # results/silo3d_vs_dem_shell_first.txt (the default's re-calibration: 0.2574)
          ("calibrated shell_first", ["walk.substeps=1", "relaxation.enabled=true",
                                      "spot.step=1.788", "spot.free_volume=0.2597",
-                                     "relaxation.mobile=shell_first"])]
+                                     "relaxation.mobile=shell_first"]),
+         ("calibrated shell_first, cap 3", ["walk.substeps=1", "relaxation.enabled=true",
+                                            "spot.step=1.788", "spot.free_volume=0.2597",
+                                            "relaxation.mobile=shell_first",
+                                            "relaxation.iterations=3"])]
 
 # run in a fresh process with PYTHONPATH = the tree measured
 MEASURE = """

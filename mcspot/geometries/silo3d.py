@@ -10,7 +10,8 @@ uniformly over the slot and walk up with the seed rule ΔR = L (ẑ + ξ), ξ a 
 its folded midpoint by −w ΔR (the influence of ``[spot]``) and, with ``[relaxation]
 enabled``, relaxes the overlaps of the grains within R_s + shell of it (a fraction α of each
 overlap per iteration, grains beyond held fixed, the walls and the bottom outside the slot
-pushing back). A grain whose centre falls below z = 0 inside the slot has drained: it is
+pushing back; ``[relaxation] mobile``: by default first the shell alone with the moved
+ball held, then all of them for one iteration). A grain whose centre falls below z = 0 inside the slot has drained: it is
 removed, not re-inserted.
 
 Fields, on (x, z) bins summed or averaged over y:

@@ -8,7 +8,9 @@ they reach the exit plane. Each part is credited at its folded midpoint m to the
 like the 2D silo walk (occupancy 1, displacement ΔR with the reflected components flipped)
 and moves every grain within R_s of m by −w₀ ΔR; then the grains within the relaxation
 radius of m are relaxed (``packing.relax_listed``: the rule of ``packing.relax_region``,
-with a neighbour list kept for the whole walk in place of a pair list built per part). A
+with a neighbour list kept for the whole walk in place of a pair list built per part; with
+``shell_only`` first those the move did not move, the moved ones held, then, with
+``ball_iterations``, all of them). A
 grain whose centre falls below the bottom inside the slot has drained; one pushed through a
 wall or the bottom elsewhere is reflected back (only without relaxation can that happen by
 more than a little).

@@ -39,7 +39,8 @@ split_bottom files other than split_bottom_closed) when the runs came to be made
 OpenBLAS's Haswell kernels (below; they had been
 taken on a machine whose OpenBLAS chose its SkylakeX kernels, which round differently from
 the Haswell and Zen kernels: the continuum at 1e-14 relative, and through it the analysis
-attributes and, where the walk reads a solved quantity, the fields at the same level);
+attributes and, where the walk reads a solved quantity, the fields at the same level; the
+NGF Newton iteration's undamping, committed with it, moved none of them);
 and the three grain files when [relaxation] mobile = "shell_first" became the default
 (issue 14: the moved ball held while its shell relaxes, then one iteration for all; every
 grain dataset moves).

@@ -5,7 +5,8 @@ apart). Each arm: 4 silos of 500 disks, a quarter drained, relaxed as Rycroft et
 ([relaxation] mobile = "all": every grain near the spot, the moved ball too, which anneals
 the packing most). Under the default "shell_first" the contrast is smaller: 1 200 spots
 drain a quarter there and leave poly 0.52-0.57 against mono 0.58-0.67 over 6 seeds
-(deposits 0.47-0.56), apart, but by 0.01."""
+(deposits 0.47-0.56), apart, but by 0.01 (docs/scripts/silo_disks_hexatic.py,
+benchmarks/results/silo_disks_hexatic_*.txt)."""
 import numpy as np
 import pytest
 
@@ -39,7 +40,7 @@ def hexatic(diameter_min, diameter_max, seeds=range(4)):
 
 def test_polydisperse_disks_stay_amorphous_where_monodisperse_ones_crystallise():
     poly, mono = hexatic(0.8, 1.2), hexatic(1.0, 1.0)
-    # both deposits amorphous (measured 0.50-0.55)
+    # both deposits amorphous (measured 0.47-0.56)
     assert poly[:, 0].max() < 0.6 and mono[:, 0].max() < 0.6, (poly, mono)
     # drained: poly 0.58-0.60, mono 0.72-0.83 measured over 6 seeds
     assert poly[:, 1].max() < 0.65 < mono[:, 1].min(), (poly, mono)
