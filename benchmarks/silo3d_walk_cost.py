@@ -47,7 +47,11 @@ CASES = [("substeps 4, relaxed", ["walk.substeps=4", "relaxation.enabled=true"])
          ("calibrated shell_first, cap 3", ["walk.substeps=1", "relaxation.enabled=true",
                                             "spot.step=1.788", "spot.free_volume=0.2597",
                                             "relaxation.mobile=shell_first",
-                                            "relaxation.iterations=3"])]
+                                            "relaxation.iterations=3"]),
+         ("calibrated shell_first, cap 5", ["walk.substeps=1", "relaxation.enabled=true",
+                                            "spot.step=1.788", "spot.free_volume=0.2512",
+                                            "relaxation.mobile=shell_first",
+                                            "relaxation.iterations=5"])]
 
 # run in a fresh process with PYTHONPATH = the tree measured
 MEASURE = """
