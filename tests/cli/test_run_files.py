@@ -43,13 +43,19 @@ attributes and, where the walk reads a solved quantity, the fields at the same l
 NGF Newton iteration's undamping, committed with it, moved none of them);
 and the three grain files when [relaxation] mobile = "shell_first" became the default
 (issue 14: the moved ball held while its shell relaxes, then one iteration for all; every
-grain dataset moves).
+grain dataset moves); and fifteen files (couette, couette_slipline, couette_tracers,
+hopper, hopper_slipline, linear_split_bottom, linear_split_bottom_normalised,
+linear_tracers, silo3d, silo_disks and the five split_bottom files) when the quick runs came
+to run NumPy without its AVX-512 loops (below; the pins had been taken with them).
 
-OpenBLAS picks its kernels by the CPU it finds, and its kernels round differently, so the
-quick runs force one set (``OPENBLAS_CORETYPE=Haswell``: any x86-64 CPU with AVX2 runs
-them) and a pin holds on every such machine. Re-take a pin the same way:
-``OPENBLAS_CORETYPE=Haswell mcspot run runs/X.toml --quick -q --workers 1 -o f.h5``, then
-``result_digest("f.h5")``.
+OpenBLAS picks its kernels by the CPU it finds, and so does NumPy for its vectorised loops
+(exp, log and the like: its AVX-512 and AVX2 versions differ in the last bit), and each set
+rounds differently, so the quick runs force one set of each (``PINNED_CPU``: OpenBLAS's
+Haswell kernels, NumPy without its AVX-512 targets; any x86-64 CPU with AVX2 runs them) and
+a pin holds on every such machine. Measured: with the Zen or SkylakeX kernels 14 files
+change, and with NumPy's AVX-512 loops against its AVX2 ones 15. Re-take a pin the same
+way: ``OPENBLAS_CORETYPE=Haswell NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL AVX512_SPR"
+mcspot run runs/X.toml --quick -q --workers 1 -o f.h5``, then ``result_digest("f.h5")``.
 """
 from __future__ import annotations
 
@@ -68,27 +74,31 @@ PINNED = {
     "silo.toml": "c18316eda9843f03085da378e5c9d833027d4e4f3519e713890cf6861043df42",
     "silo_tracers.toml": "a9bf160f36ccc859afac28f7b7471c54f30f1e576633765b1167adfd46934fe6",
     "silo_tracers_scale.toml": "614cf57ca7b521a49dfbab8c5af946943c9161523caab446b9c016b3584c28bd",
-    "silo3d.toml": "53c4cf996693fd236cf8cd58eec171ed7d1989894e716d9b4d558ccc2038edf2",
+    "silo3d.toml": "e31820ef3abbec8fbaeeb7677b2854c0e2a764250ce6b4767509ae8f895eeb21",
     "silo3d_small.toml": "760f94efca32e2c9c2c289e9b02c66862b809a5ef90d1f0065304d5b5ac515a5",
-    "silo_disks.toml": "abae72da9c4644e17b23ee7a348d94e44c015e827bdf12d2447d5045941eb41c",
-    "hopper.toml": "14a4ecab10989749919e39c3910466efc9ea753af07e0f402dcbdc1e3e6d04a9",
-    "hopper_slipline.toml": "05a9fa3cf66b176fb3bebb398e8a07d9cb6edbbf1985f91f27460f244b73f8d4",
-    "couette.toml": "ebe51d419794941354c3f7df8498a9238eb05717ca3cc706ebde6dd7ed37a74a",
+    "silo_disks.toml": "b872822a0edebb0c6ab888837d6924422dc43dc7d62b24e92ff0b4b472e08394",
+    "hopper.toml": "d42264fe1605bb9fcc26b0c69dde2b751d57b7a51e8eb6f42d54eb6e43487a75",
+    "hopper_slipline.toml": "016b33e2f19287035168a7cd0054e2cb8254ebb606bf4ecea4e6212dd81a72df",
+    "couette.toml": "388b480551ce642b293e27a660380c1cded0a7b626c77f651aaa52ea17c46a92",
     "couette_fluidity.toml": "a683683697479df35b0dc878469a168861e2157c044db7ac5682c25e706ea70a",
-    "couette_slipline.toml": "021ca4d53290253d47959c500fff6984db8c1c7da67e9f8207cda0a314480981",
-    "couette_tracers.toml": "8bc625ac84cf551339552cb332006c6309fff582a09e6878edb85f9b6bc62c63",
-    "linear_split_bottom.toml": "bd0c88cc010a74d46d8825946e92bcd16d63ed6c47a02c494161de38b34ab79a",
+    "couette_slipline.toml": "cffc79c46f74493e522d556148cfa582d9458a4888cbc48180a337a33ddda21a",
+    "couette_tracers.toml": "20c32a9f5fb02d18d41a1fb983b6227f2cb53362d47dc700a983d34a811447a9",
+    "linear_split_bottom.toml": "56c9d7761e01f09e8c81030567165c477a211de9a043d4e64d3c6d5a78027edd",
     "linear_split_bottom_normalised.toml":
-        "5ffc6cddff53c149da086dac00efb1b015bc98ca7774dcf6ffa250ef76a29bdc",
-    "linear_tracers.toml": "47861bc5d9b73d4b5ce6774f5a4daf5550a1a0855ad92d0dc2619d1308f12011",
-    "split_bottom.toml": "fb685b2d041a76d46bbd36ca823166fc5850bb4eb55a5f7bbce7b36d654facb6",
-    "split_bottom_closed.toml": "5fa83f48dade071dc5278d6f6bfb1ade5728d9da1d3689bd82052fa88c990c94",
+        "00cccb42305e82b37e7b51fb7538d3988314d5955522829c8874af1900256fb4",
+    "linear_tracers.toml": "edd127a1d8dadcd035f5ae31b67fc67719240f203af43e6bfe96fe5a987c1756",
+    "split_bottom.toml": "21b995baa46160290f931c55b40957834ec2dd434f5018b6440539dad4b0b4ab",
+    "split_bottom_closed.toml": "69c2cda743987cf8dfe6f245c2e3ce5070a6287a051e5c48df8a7c9d0da826ce",
     "split_bottom_fluidity.toml":
-        "13cda62f13a8261b0796cdd1103af589e6fca7ba94382f687e357e48f03e3071",
-    "split_bottom_inner.toml": "05c4ff3be83defbe55448c65d4e688e80bce4f201220056477266b6ddb975c2e",
+        "ca52f53ed0d7a8da89642d4df1be7d08b1867bcf15bcc33a4e86f2f7d747fda4",
+    "split_bottom_inner.toml": "be3f3636a6f215a14d2b8438204aed6401296eab1bde2873c3f612ab8987aa87",
     "split_bottom_slipline.toml":
-        "b0371293ab6bf169e2edc92d7392e54fd7bbc5c03a06f6fd44298c7ecc1305bd",
+        "1b2818510866f67a814491aa99254fb87f972e2b689768f09261bb41bf55f5ba",
 }
+# the CPU paths the pins were taken with (the module notes): OpenBLAS's Haswell kernels and
+# NumPy's dispatch without its AVX-512 targets, which any x86-64 CPU with AVX2 runs
+PINNED_CPU = {"OPENBLAS_CORETYPE": "Haswell",
+              "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR"}
 # attributes that change from run to run
 EXEMPT = {"created", "compute_seconds", "wall_seconds", "figure_of_merit"}
 
@@ -134,7 +144,7 @@ def quick_runs(run_cli, repo, tmp_path_factory):
     """Each run file run once with --quick, figures on: name -> (process, output file); two
     at a time (each on one worker: the machine's two cores)."""
     folder = tmp_path_factory.mktemp("quick")
-    env = dict(os.environ, OPENBLAS_CORETYPE="Haswell")   # the kernels the pins were taken with
+    env = dict(os.environ, **PINNED_CPU)
 
     def quick(name):
         path = folder / name.replace(".toml", ".h5")
