@@ -179,16 +179,13 @@ def main(argv=None):
 def grain_flux(result, geometry):
     """The grains crossing each bin row downwards per grain discharged: F(z) = −Σ_x φ u_z
     h_x T / v̄ (v̄ the mean grain volume), 1 at every height in a steady drain, above 1 at z
-    where the packing below z compacts over the run; and the mask of the bins a diameter
-    inside the walls, where flux_table compares u_z row by row."""
+    where the packing below z compacts over the run."""
     grid = result.grid
     d = result.tracers["diameter"]
     volume = float(np.mean(np.pi / 6.0 * d ** 3))
     phi = result.fields["packing_fraction"].mean
     u = result.fields["grain_velocity_z"].mean
-    inside = np.abs(grid.x) <= geometry.width / 2 - 1.0
-    flux = -np.nansum(phi * u, axis=0) * grid.hx * geometry.thickness / volume
-    return flux, inside
+    return -np.nansum(phi * u, axis=0) * grid.hx * geometry.thickness / volume
 
 
 def flux_table(spot, dem_file, geometry):
@@ -196,8 +193,9 @@ def flux_table(spot, dem_file, geometry):
     each row of the spot run is rescaled by F_DEM/F_spot: what of the velocity miss is the
     flux (the spots' compaction or dilation below z), and what is the profile's shape."""
     grid = spot.grid
-    f_spot, inside = grain_flux(spot, geometry)
-    f_dem, _ = grain_flux(dem_file, geometry)
+    f_spot = grain_flux(spot, geometry)
+    f_dem = grain_flux(dem_file, geometry)
+    inside = np.abs(grid.x) <= geometry.width / 2 - 1.0       # a diameter inside the walls
     width = geometry.orifice_hi - geometry.orifice_lo
     rows = [j for j in range(grid.shape[1]) if 2 * width <= grid.z[j] <= 9.5 * width]
     out = ["grains crossing each height downwards per grain discharged (F = 1: a steady "

@@ -7,35 +7,27 @@ the packing most). Under the default "shell_first" the contrast is smaller: 1 20
 drain a quarter there and leave poly 0.52-0.57 against mono 0.58-0.67 over 6 seeds
 (deposits 0.47-0.56), apart, but by 0.01 (docs/scripts/silo_disks_hexatic.py,
 benchmarks/results/silo_disks_hexatic_*.txt)."""
+import importlib.util
+import os
+
 import numpy as np
 import pytest
 
-from mcspot import config
-from mcspot.geometries import make_geometry
-from mcspot.physics import packing
-
 pytestmark = pytest.mark.slow
 
+# the measurement of docs/physics.md §10.8, one function for the script and this test
+_SCRIPT = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(
+    __file__)))), "docs", "scripts", "silo_disks_hexatic.py")
+_spec = importlib.util.spec_from_file_location("silo_disks_hexatic", _SCRIPT)
+silo_disks_hexatic = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(silo_disks_hexatic)
 
-def hexatic(diameter_min, diameter_max, seeds=range(4)):
-    """(deposit's, drained packing's) hexatic order per seed."""
-    cfg = config.load(assignments=[
-        "geometry.kind=silo_disks", "geometry.width=16", "geometry.height=40",
-        "geometry.orifice_width=4", "grains.count=500", "spot.free_volume=0.1",
-        "relaxation.mobile=all",
-        f"grains.diameter_min={diameter_min}", f"grains.diameter_max={diameter_max}"])
-    g = make_geometry(cfg)
-    out = []
-    for seed in seeds:
-        rng = np.random.default_rng(seed)
-        positions, diameters = g.initial_packing(rng)
-        box = g.box
-        before = packing.hexatic_order(positions, (box[0] + 2, box[1] - 2, 4.0,
-                                                   positions[:, 2].max() - 2))
-        sums = g.walk_packing(rng, 1500, positions.copy(), diameters)
-        assert 0.2 < sums.grains_discharged / 500 < 0.3
-        out.append((before, g.realization_scalars(sums)["hexatic_order"]))
-    return np.array(out)
+
+def hexatic(diameter_min, diameter_max, seeds=4):
+    """(deposit's, drained packing's) hexatic order per seed, each seed a quarter drained."""
+    rows = silo_disks_hexatic.hexatic(diameter_min, diameter_max, "all", 1500, seeds)
+    assert np.all((0.2 < rows[:, 2]) & (rows[:, 2] < 0.3)), rows
+    return rows[:, :2]
 
 
 def test_polydisperse_disks_stay_amorphous_where_monodisperse_ones_crystallise():
