@@ -14,12 +14,16 @@ on one core; the spot run ``--repeat`` times (half before the DEM, half after, t
 seed) and the ratio takes the median, since the machine's speed drifts; and ``--during``
 times more inside the DEM's drain, spread over it (their time taken out of the DEM's), whose
 mean saw the machine's drift as the DEM did: the second ratio. The DEM's k_n is the
-reference's, the softest that keeps the largest overlap under the bottom pressure below 1 %
-of d (benchmarks/results/dem_validation.txt), since its time step goes as k_n^-1/2.
+reference's (2·10^4 m g/d: the largest overlap under the bottom pressure 0.0054 d, below the
+1 % of d asked; benchmarks/results/dem_validation.txt) unless ``--k-n`` sets another (k_t =
+2/7 k_n and the time step t_contact/50 follow it), since its time step goes as k_n^-1/2;
+the largest overlap of the re-settled packing as the slot opens is printed beside it, with
+the criterion's verdict.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import sys
@@ -50,6 +54,8 @@ def main(argv=None):
     p.add_argument("--during", type=int, default=6, help="timed spot runs inside the DEM's "
                    "drain, spread over it (their time taken out of the DEM's; the ratio to "
                    "their mean sees the machine's drift as the DEM does; 0: none)")
+    p.add_argument("--k-n", type=float, default=None, help="the DEM's normal stiffness "
+                   "(m g/d; default: the reference's), k_t and the time step following it")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="a spot setting over the run file's (repeatable), e.g. "
                    "relaxation.iterations=2")
@@ -61,6 +67,8 @@ def main(argv=None):
     silo = dem.DemSilo(**reference.silo)
     constants = dem.DemConstants(**{k: v for k, v in reference.constants.items()
                                     if k in dem.DemConstants.__dataclass_fields__})
+    if args.k_n:
+        constants = dataclasses.replace(constants, k_n=args.k_n, k_t=None, dt=None)
     n = len(poured.diameters)
     target = int(round(args.fraction * n))
     settings = [f"grains.initial={args.reference}", f"grains.count={n}"]
@@ -112,6 +120,11 @@ def main(argv=None):
           f"{spot_time:.2f} s, the median of {len(times)} runs "
           f"({', '.join(f'{t[0]:.2f}' for t in times)} s; {(len(times) + 1) // 2} before the "
           f"DEM, the rest after) ({g.describe()})")
+    overlaps = dem.max_overlaps(run.samples[0], run.diameters, silo, closed_bottom=True)
+    worst = max(overlaps["grain_grain"], overlaps["grain_wall"])
+    print(f"DEM k_n = {constants.k_n:g} m g/d: the largest overlap of the re-settled packing as "
+          f"the slot opens {worst:.4f} d (grain-grain {overlaps['grain_grain']:.4f}, grain-wall "
+          f"{overlaps['grain_wall']:.4f}): {'below' if worst < 0.01 else 'NOT below'} 1 % of d")
     print(f"DEM: {run.steps} steps of dt = {run.dt:.3g} sqrt(d/g), {run.grain_steps:.3g} "
           f"grain-steps, drain {run.drain_fraction:.3f} in {dem_time:.2f} s "
           f"(re-settle {run.resettle_time_s:.1f} s not counted; k_n = {constants.k_n:g}"

@@ -3,6 +3,8 @@
     python docs/scripts/dem_validation.py --run benchmarks/reference/silo3d_dem.h5
     python docs/scripts/dem_validation.py benchmarks/reference/silo3d_dem.h5 \
         > benchmarks/results/dem_validation.txt
+    python docs/scripts/dem_validation.py benchmarks/reference/silo3d_dem.h5 \
+        --stiffness 20000 15000 10000 7500 6000 5000 > benchmarks/results/dem_stiffness.txt
 
 The first command makes the reference run (LAMMPS, one core: the comparison silo W = 16,
 T = 6, w = 4, 5500 grains of d uniform in [0.9, 1.1], poured with seed 1 and drained 25 %,
@@ -19,6 +21,8 @@ mcspot.engine.dem.write_dem_reference. The second reads it and reports:
     L = T, as issue 14 asks), rho_b = phi_bulk rho_grain; within 20 %;
 (c) the largest overlap under the bottom pressure (grain-grain and grain-wall) on the poured
     packing against the 1 % of d criterion that chose k_n.
+The third re-settles the reference's poured packing at each k_n given and reports the same
+overlap criterion: how soft the DEM could be.
 """
 import argparse
 import math
@@ -40,20 +44,24 @@ STORE_EVERY = 2
 RUN_COMMAND = "python docs/scripts/dem_validation.py --run benchmarks/reference/silo3d_dem.h5"
 
 
-def make_reference(path, backup):
-    """backup: a path prefix for pickles of the packing and the full-resolution run."""
+def make_reference(path, backup, seed=SEED):
+    """backup: a path prefix for pickles of the packing and the full-resolution run; seed:
+    the pour's (the reference's is SEED; other seeds give independent pours of the same
+    silo, benchmarks/reference/silo3d_dem_seed*.h5)."""
     constants = dem.DemConstants()
 
     def progress(line):
         print(line, file=sys.stderr, flush=True)
 
-    packing = dem.pour(SILO, constants, rng_seed=SEED, progress=progress)
+    packing = dem.pour(SILO, constants, rng_seed=seed, progress=progress)
     with open(f"{backup}.packing.pkl", "wb") as f:
         pickle.dump(packing, f)
     run = dem.drain(SILO, constants, packing, DRAIN_FRACTION, SAMPLE_INTERVAL, progress=progress)
     with open(f"{backup}.run.pkl", "wb") as f:
         pickle.dump(run, f)
-    dem.write_dem_reference(path, run, packing, command=RUN_COMMAND, sample_every=STORE_EVERY,
+    command = (f"python docs/scripts/dem_validation.py --run {path}"
+               + (f" --seed {seed}" if seed != SEED else ""))
+    dem.write_dem_reference(path, run, packing, command=command, sample_every=STORE_EVERY,
                             extra_attrs={"sample_interval_run": SAMPLE_INTERVAL,
                                          "sample_every_stored": STORE_EVERY})
     progress(f"wrote {path}: pour {packing.time_s:.0f} s, drain {run.wall_time_s:.0f} s")
@@ -106,8 +114,7 @@ def report(path):
     c = run.constants
     x, d = packing.positions, packing.diameters
     n = len(d)
-    print(f"# {' '.join(['python', 'docs/scripts/dem_validation.py'] + sys.argv[1:])}"
-          " > benchmarks/results/dem_validation.txt")
+    print(f"# {' '.join(['python', 'docs/scripts/dem_validation.py'] + sys.argv[1:])}")
     print(f"# reference: {path}, made by: {attrs['command']}")
     print(f"# silo W = {silo.width:g}, T = {silo.thickness:g}, slot w = {silo.orifice_width:g} "
           f"at c = {silo.orifice_center:g}, N = {n}, d uniform in [{silo.d_min:g}, "
@@ -134,18 +141,20 @@ def report(path):
               (-silo.width / 2 + 3, silo.width / 2 - 3, 2.0, silo.thickness - 2.0, 4.0, h - 4.0)),
              ("whole cross-section, 4 d above the bottom to 4 d below the surface",
               (-silo.width / 2, silo.width / 2, 0.0, silo.thickness, 4.0, h - 4.0))]
-    phis = {}
+    phis, ses = {}, {}
     for name, box in boxes:
         z1 = box[4] + 2.0 * math.floor((box[5] - box[4]) / 2.0)
         box = box[:5] + (z1,)
         phi, se, _ = bulk_packing_fraction(x, d, box)
-        phis[name] = phi
+        phis[name], ses[name] = phi, se
         print(f"phi = {phi:.4f} +- {se:.4f}  ({name}; x [{box[0]:g}, {box[1]:g}], y "
               f"[{box[2]:g}, {box[3]:g}], z [{box[4]:g}, {box[5]:.1f}])")
-    phi_bulk = phis[boxes[0][0]]
-    ok_a = 0.57 <= phi_bulk <= 0.60
-    print(f"expected 0.57-0.60 (mu = 0.5; frictionless about 0.64): "
-          f"{'PASS' if ok_a else 'OUTSIDE'}")
+    phi_bulk, se_bulk = phis[boxes[0][0]], ses[boxes[0][0]]
+    beyond = max(0.57 - phi_bulk, phi_bulk - 0.60, 0.0)
+    verdict = ("PASS" if beyond == 0.0 else
+               f"OUTSIDE by {beyond:.4f}, within its standard error of the range"
+               if beyond <= se_bulk else f"OUTSIDE by {beyond:.4f}")
+    print(f"expected 0.57-0.60 (mu = 0.5; frictionless about 0.64): {verdict}")
     print()
     print("## (b) discharge rate against Beverloo")
     rate, se = dem.discharge_rate(run)
@@ -213,6 +222,36 @@ def report(path):
           f"({run.wall_time_s / run.grain_steps * 1e6:.3f} us per grain-step)")
 
 
+def stiffness_scan(path, stiffnesses):
+    """The overlap criterion that chooses k_n, at other stiffnesses: the reference's poured
+    packing re-settled with the bottom closed at each k_n (k_t = 2/7 k_n, the time step
+    t_contact/50 following it; ``engine.dem.drain``'s re-settle, the drain then stopped at
+    its first grains out), and the largest overlap of the re-settled packing against 1 % of
+    d. Re-settled from the reference's pour, not poured at each k_n."""
+    import dataclasses
+    packing, run, attrs = dem.read_dem_reference(path)
+    silo = dem.DemSilo(**run.silo)
+    reference = dem.DemConstants(**{k: v for k, v in run.constants.items()
+                                    if k in dem.DemConstants.__dataclass_fields__})
+    print(f"# {' '.join(['python', 'docs/scripts/dem_validation.py'] + sys.argv[1:])}")
+    print(f"# the poured packing of {path} (poured at k_n = {reference.k_n:g} m g/d), "
+          f"re-settled with the bottom closed at each k_n; the criterion: the largest overlap "
+          f"under the bottom pressure below 0.01 d")
+    stored = dem.max_overlaps(packing.positions, packing.diameters, silo, closed_bottom=True)
+    print(f"as poured (k_n = {reference.k_n:g}): largest grain-grain overlap "
+          f"{stored['grain_grain']:.4f} d, grain-wall {stored['grain_wall']:.4f} d")
+    print(f"{'k_n (m g/d)':>12}{'dt (sqrt(d/g))':>16}{'re-settle (sqrt(d/g))':>23}"
+          f"{'grain-grain (d)':>17}{'at z':>7}{'grain-wall (d)':>16}{'at z':>7}  criterion")
+    for k_n in stiffnesses:
+        constants = dataclasses.replace(reference, k_n=k_n, k_t=None, dt=None)
+        settled = dem.drain(silo, constants, packing, 1.0 / len(packing.diameters), 0.5)
+        o = dem.max_overlaps(settled.samples[0], settled.diameters, silo, closed_bottom=True)
+        worst = max(o["grain_grain"], o["grain_wall"])
+        print(f"{k_n:>12g}{constants.time_step(silo):>16.3g}{settled.resettle_sim_time:>23.2f}"
+              f"{o['grain_grain']:>17.4f}{o['z_grain_grain']:>7.1f}{o['grain_wall']:>16.4f}"
+              f"{o['z_grain_wall']:>7.1f}  {'PASS' if worst < 0.01 else 'FAIL'}", flush=True)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("path", help="the reference HDF5 file")
@@ -220,10 +259,17 @@ def main(argv=None):
     ap.add_argument("--backup", default=os.path.join(os.environ.get("TMPDIR", "/tmp"),
                                                      "silo3d_dem"),
                     help="path prefix for pickles of the packing and the full run (--run)")
+    ap.add_argument("--seed", type=int, default=SEED, help=f"the pour's seed (--run; the "
+                    f"reference's: {SEED})")
+    ap.add_argument("--stiffness", type=float, nargs="+", metavar="K_N",
+                    help="re-settle the reference's packing at each of these k_n and report "
+                    "the overlap criterion (benchmarks/results/dem_stiffness.txt)")
     args = ap.parse_args(argv)
-    if args.run:
+    if args.stiffness:
+        stiffness_scan(args.path, args.stiffness)
+    elif args.run:
         t0 = time.perf_counter()
-        make_reference(args.path, args.backup)
+        make_reference(args.path, args.backup, args.seed)
         print(f"done in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
     else:
         report(args.path)

@@ -20,8 +20,16 @@
    compared field by field and on the packing statistics (``analysis.particles``).
 4. The grains crossing each height per grain discharged, for both (1 in a steady drain),
    and how much of u_z's miss goes with it.
-5. The figure: u_z(x) at three heights, the packing fraction across the silo, g(r) of the
+5. With ``--pours``, more DEM pours of the same silo (other seeds): every pour against every
+   other field by field, the spots from each pour's packing against it, the packing
+   quantities and the discharge per pour, their mean and spread: the DEM's own spread from
+   pour to pour, which its time blocks' errors do not hold.
+6. The figure: u_z(x) at three heights, the packing fraction across the silo, g(r) of the
    final packings. Writes the table to --output and the figure to --figure.
+
+    python docs/scripts/silo3d_vs_dem.py --step 2.156 --free-volume 0.2473 --figure '' \
+        --pours benchmarks/reference/silo3d_dem_seed2.h5 benchmarks/reference/silo3d_dem_seed3.h5 \
+        --output benchmarks/results/silo3d_dem_pours.txt
 """
 from __future__ import annotations
 
@@ -29,12 +37,14 @@ import argparse
 import math
 import os
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
 
 from mcspot import config
-from mcspot.analysis.particles import compare_particle_runs, format_particle_comparison
+from mcspot.analysis.particles import (VELOCITY_FIELDS, compare_particle_runs,
+                                      format_particle_comparison)
 from mcspot.engine import dem
 from mcspot.engine.dem_run import dem_result
 from mcspot.engine.executors import make_executor
@@ -76,6 +86,65 @@ def fit_diffusion_length(result, geometry, z_lo, z_hi):
     return float(fit.x[0]), float(math.sqrt(cov[0, 0]))
 
 
+@dataclass
+class DemReference:
+    """A DEM reference (benchmarks/reference/) as a result file of the spot layout at
+    ``path``, with the run-file settings of its silo (``base``)."""
+    poured: object
+    drain: object
+    attrs: dict
+    base: list
+    cfg: object
+    path: str
+    result: object
+
+
+def load_dem(reference, work, name):
+    poured, drain, attrs = dem.read_dem_reference(reference)
+    silo = drain.silo
+    base = [f"geometry.width={silo['width']}", f"geometry.thickness={silo['thickness']}",
+            f"geometry.orifice_width={silo['orifice_width']}",
+            f"grains.count={len(poured.diameters)}", f"grains.diameter_min={silo['d_min']}",
+            f"grains.diameter_max={silo['d_max']}",
+            f"dem.drain_fraction={drain.target_fraction}"]
+    cfg = config.load(RUN_FILE, base)
+    path = os.path.join(work, f"{name}.h5")
+    write_result(path, dem_result(cfg, path, poured, drain, attrs.get("command", "")))
+    return DemReference(poured, drain, attrs, base, cfg, path, read_result(path))
+
+
+def run_spots_from(reference, name, step, free_volume, realizations, args, geometry, z_lo,
+                   z_hi):
+    """A spot run of step L = ``step`` from the DEM reference's poured packing that drains
+    its fraction (the spots from a pilot realization's grains per spot): (result, seconds
+    per realization, the grains' kinematic b, the line describing it)."""
+    settings = reference.base + [f"spot.step={step}", f"spot.free_volume={free_volume}",
+                                 f"grains.initial={reference.path}",
+                                 f"run.realizations={realizations}",
+                                 f"run.workers={args.workers}", *args.set]
+    pilot = make_geometry(config.load(RUN_FILE, settings + ["run.spots=2000"]))
+    rng = np.random.default_rng(1)
+    positions, diameters = pilot.initial_packing(rng)
+    per_spot = pilot.walk_packing(rng, 2000, positions, diameters).grains_discharged / 2000
+    n = len(reference.poured.diameters)
+    spots = int(math.ceil(reference.drain.drain_fraction * n / per_spot))
+    cfg = config.load(RUN_FILE, settings + [f"run.spots={spots}"])
+    path = os.path.join(args.work, f"{name}.h5")
+    with make_executor("processes", args.workers) as executor:
+        run_spots(cfg, path, executor, overwrite=True)
+    result = read_result(path)
+    seconds = float(result.run["compute_seconds"]) / realizations
+    b, b_se = fit_diffusion_length(result, geometry, z_lo, z_hi)
+    line = (f"spot run {name}: L = {step:.4g} d, V_s = {free_volume:.4g} d^3, "
+            f"{per_spot:.4f} grains per spot in the pilot -> {realizations} "
+            f"realizations x {spots} spots, "
+            f"{float(result.analysis['discharged_fraction']):.3f} drained, "
+            f"{seconds:.1f} s per realization (one core each), grain u_z's b = "
+            f"{b:.3f} ± {b_se:.2g} d, b_p = {result.tracers['b_p']:.5f} ± "
+            f"{result.tracers['b_p_sem']:.2g} d")
+    return result, seconds, b, line
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--reference", default="benchmarks/reference/silo3d_dem.h5")
@@ -83,27 +152,24 @@ def main(argv=None):
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--work", default="silo3d_vs_dem", help="folder of the two result files")
     p.add_argument("--output", default="benchmarks/results/silo3d_vs_dem.txt")
-    p.add_argument("--figure", default="docs/silo3d_vs_dem.png")
+    p.add_argument("--figure", default="docs/silo3d_vs_dem.png", help="the figure's path "
+                   "('': none)")
     p.add_argument("--step", type=float, help="skip the calibration of L: this spot step")
     p.add_argument("--free-volume", type=float, help="skip the calibration of V_s: this one")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="a spot setting over the run file's (repeatable), e.g. "
                    "relaxation.iterations=2")
+    p.add_argument("--pours", nargs="+", default=[], metavar="DEM.h5",
+                   help="more DEM references of the same silo, poured with other seeds: the "
+                   "DEM's spread from pour to pour, each pour against each other, and the "
+                   "spots from each pour's packing against it (section 5)")
     args = p.parse_args(argv)
     os.makedirs(args.work, exist_ok=True)
     lines = [f"# python {' '.join(sys.argv)}", ""]
 
-    poured, drain, attrs = dem.read_dem_reference(args.reference)
-    silo = drain.silo
-    base = [f"geometry.width={silo['width']}", f"geometry.thickness={silo['thickness']}",
-            f"geometry.orifice_width={silo['orifice_width']}",
-            f"grains.count={len(poured.diameters)}", f"grains.diameter_min={silo['d_min']}",
-            f"grains.diameter_max={silo['d_max']}",
-            f"dem.drain_fraction={drain.target_fraction}"]
-    dem_cfg = config.load(RUN_FILE, base)
-    dem_path = os.path.join(args.work, "dem.h5")
-    write_result(dem_path, dem_result(dem_cfg, dem_path, poured, drain, attrs.get("command", "")))
-    dem_file = read_result(dem_path)
+    dem_run = load_dem(args.reference, args.work, "dem")
+    poured, drain, attrs = dem_run.poured, dem_run.drain, dem_run.attrs
+    dem_cfg, dem_file = dem_run.cfg, dem_run.result
     geometry = make_geometry(dem_cfg)
     width = geometry.orifice_hi - geometry.orifice_lo
     lines.append(f"DEM reference {args.reference}: {attrs.get('command', '')}")
@@ -121,30 +187,9 @@ def main(argv=None):
                  f"{dem_file.tracers['b_p_sem']:.2g} d")
 
     def spot_run(name, step, free_volume, realizations):
-        """A spot run of step L = ``step`` from the DEM's packing that drains the DEM's
-        fraction (the spots from a pilot realization's grains per spot)."""
-        settings = base + [f"spot.step={step}", f"spot.free_volume={free_volume}",
-                           f"grains.initial={dem_path}", f"run.realizations={realizations}",
-                           f"run.workers={args.workers}", *args.set]
-        pilot = make_geometry(config.load(RUN_FILE, settings + ["run.spots=2000"]))
-        rng = np.random.default_rng(1)
-        positions, diameters = pilot.initial_packing(rng)
-        per_spot = pilot.walk_packing(rng, 2000, positions, diameters).grains_discharged / 2000
-        spots = int(math.ceil(drain.drain_fraction * len(poured.diameters) / per_spot))
-        cfg = config.load(RUN_FILE, settings + [f"run.spots={spots}"])
-        path = os.path.join(args.work, f"{name}.h5")
-        with make_executor("processes", args.workers) as executor:
-            run_spots(cfg, path, executor, overwrite=True)
-        result = read_result(path)
-        seconds = float(result.run["compute_seconds"]) / realizations
-        b, b_se = fit_diffusion_length(result, geometry, z_lo, z_hi)
-        lines.append(f"spot run {name}: L = {step:.4g} d, V_s = {free_volume:.4g} d^3, "
-                     f"{per_spot:.4f} grains per spot in the pilot -> {realizations} "
-                     f"realizations x {spots} spots, "
-                     f"{float(result.analysis['discharged_fraction']):.3f} drained, "
-                     f"{seconds:.1f} s per realization (one core each), grain u_z's b = "
-                     f"{b:.3f} ± {b_se:.2g} d, b_p = {result.tracers['b_p']:.5f} ± "
-                     f"{result.tracers['b_p_sem']:.2g} d")
+        result, seconds, b, line = run_spots_from(dem_run, name, step, free_volume,
+                                                  realizations, args, geometry, z_lo, z_hi)
+        lines.append(line)
         return result, seconds, b
 
     # L on the width of the grains' u_z, V_s on b_p, both measured on the spot run as on
@@ -191,12 +236,117 @@ def main(argv=None):
     lines.append(format_particle_comparison(c))
     lines.append("")
     lines += flux_table(spot_file, dem_file, geometry)
+    if args.pours:
+        lines.append("")
+        lines += pour_to_pour(dem_run, spot_file, args, step, free_volume, geometry, z_lo,
+                              z_hi)
     text = "\n".join(lines) + "\n"
     with open(args.output, "w") as fh:
         fh.write(text)
     print(text)
     print(f"wrote {args.output}")
-    print(f"wrote {figure(spot_file, dem_file, geometry, b_dem, args.figure)}")
+    if args.figure:
+        print(f"wrote {figure(spot_file, dem_file, geometry, b_dem, args.figure)}")
+
+
+POUR_QUANTITIES = ("packing fraction, flowing bins", "g(r) first peak position (d)",
+                   "g(r) first peak height", "packing fraction, bulk of the final packing",
+                   "diffusion length b_p (d)")
+
+
+def pour_to_pour(first, first_spot, args, step, free_volume, geometry, z_lo, z_hi):
+    """Section 5 (module notes): the DEM's spread from pour to pour. Each further pour (``--pours``) of the
+    same silo becomes a result file; the spots (this step and free volume, not
+    re-calibrated) drain it from its own poured packing. Every pair of DEM pours is compared
+    field by field as a spot run is compared with a DEM run: with time blocks that told the
+    errors of a pour's drain, two pours agree within them; where they do not, the blocks'
+    errors miss the spread from pour to pour, and the rms difference between two pours is
+    the yardstick for the spots' against the DEM. The packing quantities per pour, their
+    mean and their spread (the standard deviation over pours) against the spots'."""
+    pours = [(first.attrs.get("pour_seed", "?"), first, first_spot)]
+    out = []
+    for k, path in enumerate(args.pours, start=2):
+        reference = load_dem(path, args.work, f"dem_pour{k}")
+        spot, _, _, line = run_spots_from(reference, f"spot_pour{k}", step, free_volume,
+                                          args.realizations, args, geometry, z_lo, z_hi)
+        out.append(f"pour {k}: {path} ({reference.attrs.get('command', '')})")
+        out.append(line)
+        pours.append((reference.attrs.get("pour_seed", "?"), reference, spot))
+    out.append("")
+    out.append(f"5. pour to pour: {len(pours)} DEM pours of the same silo (seeds "
+               f"{', '.join(str(p[0]) for p in pours)}), the spots (L = {step:.4g} d, V_s = "
+               f"{free_volume:.4g} d^3) from each pour's packing")
+    out.append("")
+    out.append("fields, rel. rms (chi2/dof) on the compared bins: each DEM pour against each "
+               "other (block errors of both), and the spots against the pour they start from")
+    out.append(f"{'pair':<22}" + "".join(f"{name:>26}" for name in
+                                           (*VELOCITY_FIELDS, "packing_fraction")))
+    dem_pairs, spot_pairs = [], []
+    for i in range(len(pours)):
+        for j in range(i + 1, len(pours)):
+            c = compare_particle_runs(pours[j][1].result, pours[i][1].result)
+            dem_pairs.append(c)
+            out.append(f"{f'DEM {j + 1} - DEM {i + 1}':<22}" + _field_cells(c))
+    for i, (_, reference, spot) in enumerate(pours):
+        c = compare_particle_runs(spot, reference.result)
+        spot_pairs.append(c)
+        out.append(f"{f'spots {i + 1} - DEM {i + 1}':<22}" + _field_cells(c))
+    for label, group in (("mean, DEM pairs", dem_pairs), ("mean, spots - DEM", spot_pairs)):
+        cells = []
+        for f in range(len(group[0].fields)):
+            rms = np.mean([c.fields[f].relative_rms for c in group])
+            ratio = np.mean([c.fields[f].chi2 / c.fields[f].dof for c in group])
+            cells.append(f"{rms:.3f} ({ratio:.2f})")
+        out.append(f"{label:<22}" + "".join(f"{cell:>26}" for cell in cells))
+    out.append("")
+    out.append("packing quantities per pour (final packings; flowing bins as compared), their "
+               "mean ± s.e. over pours and spread (standard deviation over pours)")
+    out.append(f"{'quantity':<46}{'':>6}" + "".join(f"{f'pour {k + 1}':>10}"
+                                                    for k in range(len(pours)))
+               + f"{'mean':>22}{'spread':>10}")
+    verdicts = []
+    for name in POUR_QUANTITIES:
+        values = {"DEM": [], "spots": []}
+        for c in spot_pairs:
+            row = next(r for r in c.rows if r[0] == name)
+            values["spots"].append(row[1])
+            values["DEM"].append(row[3])
+        out += [_pour_row(name if side == "DEM" else "", side, values[side])
+                for side in ("DEM", "spots")]
+        if name.startswith("g(r)"):
+            dem_v, spot_v = np.array(values["DEM"]), np.array(values["spots"])
+            spread = dem_v.std(ddof=1)
+            diff = spot_v.mean() - dem_v.mean()
+            verdicts.append(f"{name}: spots - DEM {diff:+.3g} over the pours' means, the DEM's "
+                            f"spread from pour to pour {spread:.2g}: "
+                            f"{'within' if abs(diff) <= spread else 'MISSES'}")
+    widths = {"DEM": [fit_diffusion_length(p[1].result, geometry, z_lo, z_hi)[0] for p in pours],
+              "spots": [fit_diffusion_length(p[2], geometry, z_lo, z_hi)[0] for p in pours]}
+    out += [_pour_row(f"kinematic b of the grain u_z, {z_lo:g}-{z_hi:g} d (d)"
+                      if side == "DEM" else "", side, widths[side]) for side in ("DEM", "spots")]
+    a = [p[1].result.analysis for p in pours]
+    out.append(_pour_row("discharge (grains per sqrt(d/g))", "DEM",
+                         [x["discharge_rate"] for x in a]))
+    out.append(_pour_row("discharge / Beverloo (slot, L = T)", "DEM",
+                         [x["beverloo_ratio"] for x in a]))
+    out.append("(Beverloo's rho_b here from the result file's bulk fraction of the poured "
+               "packing; docs/scripts/dem_validation.py's from its own bulk box)")
+    out.append("")
+    out += verdicts
+    return out
+
+
+def _pour_row(name, side, values):
+    """A row of section 5's table: the values per pour, their mean ± s.e. over the pours
+    and their spread (standard deviation over the pours)."""
+    v = np.asarray(values, dtype=float)
+    spread = v.std(ddof=1)
+    return (f"{name:<46}{side:>6}" + "".join(f"{x:>10.4g}" for x in v)
+            + f"{f'{v.mean():.4g} ± {spread / math.sqrt(len(v)):.2g}':>22}{spread:>10.2g}")
+
+
+def _field_cells(c):
+    return "".join(f"{f'{f.relative_rms:.3f} ({f.chi2 / f.dof:.2f})':>26}" for f in c.fields)
 
 
 def grain_flux(result, geometry):
