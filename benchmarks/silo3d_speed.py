@@ -23,7 +23,6 @@ the criterion's verdict.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 import os
 import sys
@@ -65,10 +64,9 @@ def main(argv=None):
     print(f"# python {' '.join(sys.argv)}")
     poured, reference, attrs = dem.read_dem_reference(args.reference)
     silo = dem.DemSilo(**reference.silo)
-    constants = dem.DemConstants(**{k: v for k, v in reference.constants.items()
-                                    if k in dem.DemConstants.__dataclass_fields__})
+    constants = dem.DemConstants.of_run(reference.constants)
     if args.k_n:
-        constants = dataclasses.replace(constants, k_n=args.k_n, k_t=None, dt=None)
+        constants = constants.with_stiffness(args.k_n)
     n = len(poured.diameters)
     target = int(round(args.fraction * n))
     settings = [f"grains.initial={args.reference}", f"grains.count={n}"]

@@ -228,11 +228,9 @@ def stiffness_scan(path, stiffnesses):
     t_contact/50 following it; ``engine.dem.drain``'s re-settle, the drain then stopped at
     its first grains out), and the largest overlap of the re-settled packing against 1 % of
     d. Re-settled from the reference's pour, not poured at each k_n."""
-    import dataclasses
     packing, run, attrs = dem.read_dem_reference(path)
     silo = dem.DemSilo(**run.silo)
-    reference = dem.DemConstants(**{k: v for k, v in run.constants.items()
-                                    if k in dem.DemConstants.__dataclass_fields__})
+    reference = dem.DemConstants.of_run(run.constants)
     print(f"# {' '.join(['python', 'docs/scripts/dem_validation.py'] + sys.argv[1:])}")
     print(f"# the poured packing of {path} (poured at k_n = {reference.k_n:g} m g/d), "
           f"re-settled with the bottom closed at each k_n; the criterion: the largest overlap "
@@ -243,7 +241,7 @@ def stiffness_scan(path, stiffnesses):
     print(f"{'k_n (m g/d)':>12}{'dt (sqrt(d/g))':>16}{'re-settle (sqrt(d/g))':>23}"
           f"{'grain-grain (d)':>17}{'at z':>7}{'grain-wall (d)':>16}{'at z':>7}  criterion")
     for k_n in stiffnesses:
-        constants = dataclasses.replace(reference, k_n=k_n, k_t=None, dt=None)
+        constants = reference.with_stiffness(k_n)
         settled = dem.drain(silo, constants, packing, 1.0 / len(packing.diameters), 0.5)
         o = dem.max_overlaps(settled.samples[0], settled.diameters, silo, closed_bottom=True)
         worst = max(o["grain_grain"], o["grain_wall"])

@@ -227,6 +227,17 @@ class DemConstants:
         return self.dt if self.dt is not None else (self.contact_time(silo.d_min)
                                                     / self.steps_per_contact)
 
+    @classmethod
+    def of_run(cls, stored: dict) -> "DemConstants":
+        """The constants a run stored (``resolved``'s dict, e.g. a reference file's
+        ``constants``), the derived entries dropped."""
+        return cls(**{k: v for k, v in stored.items() if k in cls.__dataclass_fields__})
+
+    def with_stiffness(self, k_n: float) -> "DemConstants":
+        """These constants at normal stiffness k_n, with k_t = 2/7 k_n and the time step
+        t_contact / steps_per_contact following it."""
+        return dataclasses.replace(self, k_n=k_n, k_t=None, dt=None)
+
     def resolved(self, silo: DemSilo) -> dict:
         """The constants as used (k_t and dt resolved), for result files."""
         out = dataclasses.asdict(self)

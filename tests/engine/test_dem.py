@@ -194,6 +194,16 @@ def test_initial_lattice_has_no_overlaps_and_follows_the_seed():
     assert ov["grain_grain"] == 0 and ov["grain_wall"] == 0
 
 
+def test_constants_from_a_stored_run_and_at_another_stiffness():
+    stored = CONST.resolved(SILO)
+    again = dem.DemConstants.of_run(stored)
+    assert again.resolved(SILO) == stored
+    softer = dem.DemConstants(k_t=1.0, dt=1e-4).with_stiffness(CONST.k_n / 4)
+    # k_t and the time step follow k_n again (a stored run has both resolved)
+    assert softer.tangential_stiffness == pytest.approx(2 / 7 * CONST.k_n / 4)
+    assert softer.time_step(SILO) == pytest.approx(2 * CONST.time_step(SILO), rel=1e-12)
+
+
 def test_bad_inputs_name_what_is_wrong():
     with pytest.raises(ValueError, match="orifice_width"):
         dem.DemSilo(width=4, orifice_width=5)
