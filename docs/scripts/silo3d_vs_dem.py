@@ -255,14 +255,14 @@ POUR_QUANTITIES = ("packing fraction, flowing bins", "g(r) first peak position (
 
 
 def pour_to_pour(first, first_spot, args, step, free_volume, geometry, z_lo, z_hi):
-    """Section 5 (module notes): the DEM's spread from pour to pour. Each further pour (``--pours``) of the
-    same silo becomes a result file; the spots (this step and free volume, not
-    re-calibrated) drain it from its own poured packing. Every pair of DEM pours is compared
-    field by field as a spot run is compared with a DEM run: with time blocks that told the
-    errors of a pour's drain, two pours agree within them; where they do not, the blocks'
-    errors miss the spread from pour to pour, and the rms difference between two pours is
-    the yardstick for the spots' against the DEM. The packing quantities per pour, their
-    mean and their spread (the standard deviation over pours) against the spots'."""
+    """Section 5 of the module notes: the DEM's spread from pour to pour. Each further pour
+    (``--pours``) of the same silo becomes a result file; the spots (this step and free
+    volume, not re-calibrated) drain it from its own poured packing. Every pair of DEM pours
+    is compared field by field as a spot run is compared with a DEM run: if the time blocks
+    told the errors of a pour's drain, two pours agree within them; where they do not, the
+    blocks' errors miss the spread from pour to pour. The rms difference between two pours
+    is the yardstick for the spots' against the DEM. The packing quantities per pour, their
+    mean and their spread (the standard deviation over pours) beside the spots'."""
     pours = [(first.attrs.get("pour_seed", "?"), first, first_spot)]
     out = []
     for k, path in enumerate(args.pours, start=2):
