@@ -11,7 +11,8 @@
    spot run alike, and L is adjusted until the spot grains' b is the DEM's (L = 2 b_DEM to
    start, the seed rule's b = L/2 for the spots themselves; the grains' profile comes out
    narrower). V_s on the DEM's diffusion length b_p. Both in rounds of two realizations
-   (L rescaled by b_DEM/b, V_s by (b_p,DEM/b_p)^2), until both are within 3 %. Everything
+   (L rescaled by b_DEM/b, V_s by (b_p,DEM/b_p)^2), until both are within 3 % (with
+   ``--calibrate-on-pours``, b_DEM and b_p,DEM are the means over the pours). Everything
    else (R_s, α, the shell, one spot at a time) keeps the run file's values (Rycroft et
    al. 2010's R_s = 2.6 d and r_e = R_s + d): the velocity field away from its width, the
    packing fraction and the packing's structure are predictions, not fits.
@@ -163,6 +164,9 @@ def main(argv=None):
                    help="more DEM references of the same silo, poured with other seeds: the "
                    "DEM's spread from pour to pour, each pour against each other, and the "
                    "spots from each pour's packing against it (section 5)")
+    p.add_argument("--calibrate-on-pours", action="store_true",
+                   help="calibrate L and V_s on the means of b and b_p over the reference and "
+                   "--pours instead of the reference's alone")
     args = p.parse_args(argv)
     os.makedirs(args.work, exist_ok=True)
     lines = [f"# python {' '.join(sys.argv)}", ""]
@@ -185,6 +189,17 @@ def main(argv=None):
     lines.append(f"DEM: kinematic b fitted to its grain u_z for {z_lo:g} <= z <= {z_hi:g} d: "
                  f"b = {b_dem:.3f} ± {b_err:.2g} d; b_p = {b_p_dem:.5f} ± "
                  f"{dem_file.tracers['b_p_sem']:.2g} d")
+    pours = [load_dem(path, args.work, f"dem_pour{k}") for k, path in enumerate(args.pours, 2)]
+    if args.calibrate_on_pours:
+        if not pours:
+            p.error("--calibrate-on-pours needs --pours")
+        widths = [b_dem] + [fit_diffusion_length(r.result, geometry, z_lo, z_hi)[0]
+                            for r in pours]
+        lengths = [b_p_dem] + [r.result.tracers["b_p"] for r in pours]
+        b_dem, b_p_dem = float(np.mean(widths)), float(np.mean(lengths))
+        lines.append(f"calibration targets: the means over the {len(widths)} pours, b = "
+                     f"{b_dem:.3f} d ({', '.join(f'{b:.3f}' for b in widths)}), b_p = "
+                     f"{b_p_dem:.5f} d ({', '.join(f'{b:.5f}' for b in lengths)})")
 
     def spot_run(name, step, free_volume, realizations):
         result, seconds, b, line = run_spots_from(dem_run, name, step, free_volume,
@@ -222,6 +237,7 @@ def main(argv=None):
                    f"round's update)")
     lines.append(f"calibration: L = {step:.4g} d"
                  + (" (given with --step)" if args.step else " on the grains' u_z width")
+                 + (" (the pours' means)" if args.calibrate_on_pours else "")
                  + f", V_s = {free_volume:.4g} d^3"
                  + (" (given with --free-volume)" if args.free_volume else " on b_p")
                  + outcome)
@@ -238,8 +254,8 @@ def main(argv=None):
     lines += flux_table(spot_file, dem_file, geometry)
     if args.pours:
         lines.append("")
-        lines += pour_to_pour(dem_run, spot_file, args, step, free_volume, geometry, z_lo,
-                              z_hi)
+        lines += pour_to_pour(dem_run, spot_file, pours, args, step, free_volume, geometry,
+                              z_lo, z_hi)
     text = "\n".join(lines) + "\n"
     with open(args.output, "w") as fh:
         fh.write(text)
@@ -254,7 +270,7 @@ POUR_QUANTITIES = ("packing fraction, flowing bins", "g(r) first peak position (
                    "diffusion length b_p (d)")
 
 
-def pour_to_pour(first, first_spot, args, step, free_volume, geometry, z_lo, z_hi):
+def pour_to_pour(first, first_spot, others, args, step, free_volume, geometry, z_lo, z_hi):
     """Section 5 of the module notes: the DEM's spread from pour to pour. Each further pour
     (``--pours``) of the same silo becomes a result file; the spots (this step and free
     volume, not re-calibrated) drain it from its own poured packing. Every pair of DEM pours
@@ -265,8 +281,7 @@ def pour_to_pour(first, first_spot, args, step, free_volume, geometry, z_lo, z_h
     mean and their spread (the standard deviation over pours) beside the spots'."""
     pours = [(first.attrs.get("pour_seed", "?"), first, first_spot)]
     out = []
-    for k, path in enumerate(args.pours, start=2):
-        reference = load_dem(path, args.work, f"dem_pour{k}")
+    for k, (path, reference) in enumerate(zip(args.pours, others), start=2):
         spot, _, _, line = run_spots_from(reference, f"spot_pour{k}", step, free_volume,
                                           args.realizations, args, geometry, z_lo, z_hi)
         out.append(f"pour {k}: {path} ({reference.attrs.get('command', '')})")
