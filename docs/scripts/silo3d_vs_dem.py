@@ -12,7 +12,9 @@
    start, the seed rule's b = L/2 for the spots themselves; the grains' profile comes out
    narrower). V_s on the DEM's diffusion length b_p. Both in rounds of two realizations
    (L rescaled by b_DEM/b, V_s by (b_p,DEM/b_p)^2), until both are within 3 % (with
-   ``--calibrate-on-pours``, b_DEM and b_p,DEM are the means over the pours). Everything
+   ``--calibrate-on-pours``, b_DEM and b_p,DEM are the means over the pours; with
+   ``--calibration regression``, from the third round the targets are solved for on a
+   fit of log b and log b_p, linear in log L and log V_s, over the rounds). Everything
    else (R_s, α, the shell, one spot at a time) keeps the run file's values (Rycroft et
    al. 2010's R_s = 2.6 d and r_e = R_s + d): the velocity field away from its width, the
    packing fraction and the packing's structure are predictions, not fits.
@@ -37,6 +39,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import shlex
 import sys
 from dataclasses import dataclass
 
@@ -63,20 +66,24 @@ CALIBRATION_TOLERANCE = 0.03
 
 def fit_diffusion_length(result, geometry, z_lo, z_hi):
     """b of the kinematic model fitted to the grain u_z in the bins with z_lo <= z <= z_hi
-    (one amplitude per height), weighted by the standard errors; (b, its error)."""
+    (one amplitude per height), each row weighted by its rms standard error; (b, its
+    error). A row's bins share one weight: a bin's own error from two realizations is
+    itself so uncertain that weighting by it let a few bins with small errors set b (fits
+    of 0.59 d between rounds of 0.83-0.93 d, docs/physics.md §10.5)."""
     grid = result.grid
     rows = np.flatnonzero((grid.z >= z_lo) & (grid.z <= z_hi))
     mean, sem = result.fields["grain_velocity_z"].mean, result.fields["grain_velocity_z"].sem
+    kept = [np.isfinite(mean[:, j]) & (sem[:, j] > 0) for j in rows]
+    weights = [math.sqrt(float(np.mean(sem[ok, j] ** 2))) for ok, j in zip(kept, rows)]
 
     def residuals(p):
         b, amplitudes = p[0], p[1:]
         out = []
-        for a, j in zip(amplitudes, rows):
+        for a, j, ok, weight in zip(amplitudes, rows, kept, weights):
             model = a * kinematic_velocity_z(grid.x, grid.z[j], geometry.orifice_lo,
                                              geometry.orifice_hi, b, 1.0, -geometry.width / 2,
                                              geometry.width / 2)
-            ok = np.isfinite(mean[:, j]) & (sem[:, j] > 0)
-            out.append(((mean[:, j] - model) / np.where(ok, sem[:, j], 1.0))[ok])
+            out.append((mean[ok, j] - model[ok]) / weight)
         return np.concatenate(out)
 
     start = np.concatenate([[1.0], np.full(len(rows), np.nanmean(mean[:, rows]) * 4)])
@@ -146,6 +153,26 @@ def run_spots_from(reference, name, step, free_volume, realizations, args, geome
     return result, seconds, b, line
 
 
+def regression_update(history, b_target, b_p_target, cap=1.25):
+    """The (L, V_s) at which log b and log b_p, each fitted by least squares as a linear
+    function of log L and log V_s over the calibration rounds in ``history`` ((L, V_s, b,
+    b_p) per round), reach the targets; each moves at most a factor ``cap`` from the last
+    round's, since a fit to a few noisy rounds can point far off."""
+    h = np.log(np.asarray(history, dtype=float))
+    design = np.column_stack([np.ones(len(h)), h[:, 0], h[:, 1]])
+    (a0, a1, a2), *_ = np.linalg.lstsq(design, h[:, 2], rcond=None)
+    (c0, c1, c2), *_ = np.linalg.lstsq(design, h[:, 3], rcond=None)
+    target = np.array([math.log(b_target) - a0, math.log(b_p_target) - c0])
+    try:
+        log_step, log_volume = np.linalg.solve(np.array([[a1, a2], [c1, c2]]), target)
+    except np.linalg.LinAlgError:
+        log_step, log_volume = h[-1, 0], h[-1, 1]
+    limit = math.log(cap)
+    log_step = h[-1, 0] + float(np.clip(log_step - h[-1, 0], -limit, limit))
+    log_volume = h[-1, 1] + float(np.clip(log_volume - h[-1, 1], -limit, limit))
+    return math.exp(log_step), math.exp(log_volume)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--reference", default="benchmarks/reference/silo3d_dem.h5")
@@ -164,12 +191,19 @@ def main(argv=None):
                    help="more DEM references of the same silo, poured with other seeds: the "
                    "DEM's spread from pour to pour, each pour against each other, and the "
                    "spots from each pour's packing against it (section 5)")
+    p.add_argument("--calibration", choices=("rescale", "regression"), default="rescale",
+                   help="each round's update: rescale L by b_DEM/b and V_s by "
+                   "(b_p,DEM/b_p)^2 (the default), or, from the third round, solve for the "
+                   "targets with log b and log b_p fitted as linear in log L and log V_s over "
+                   "the rounds so far (each move capped at a factor 1.25)")
+    p.add_argument("--rounds", type=int, default=CALIBRATION_ROUNDS,
+                   help=f"calibration rounds at most (default {CALIBRATION_ROUNDS})")
     p.add_argument("--calibrate-on-pours", action="store_true",
                    help="calibrate L and V_s on the means of b and b_p over the reference and "
                    "--pours instead of the reference's alone")
     args = p.parse_args(argv)
     os.makedirs(args.work, exist_ok=True)
-    lines = [f"# python {' '.join(sys.argv)}", ""]
+    lines = [f"# python {shlex.join(sys.argv)}", ""]
 
     dem_run = load_dem(args.reference, args.work, "dem")
     poured, drain, attrs = dem_run.poured, dem_run.drain, dem_run.attrs
@@ -212,18 +246,24 @@ def main(argv=None):
     # relaxation and the compaction it brings concentrate it), and b_p grows with V_s about
     # as its square root (docs/physics.md §10.5); so each round rescales L by b_DEM/b and
     # V_s by (b_p,DEM/b_p)^2, from L = 2 b_DEM and the run file's V_s, until both are
-    # within CALIBRATION_TOLERANCE (relative) or after CALIBRATION_ROUNDS rounds
+    # within CALIBRATION_TOLERANCE (relative) or after --rounds rounds (--calibration
+    # regression: from the third round, regression_update instead)
     step = args.step or 2.0 * b_dem
     free_volume = args.free_volume or dem_cfg.spot.free_volume
-    rounds, settled = 0, False
-    while not (args.step and args.free_volume) and rounds < CALIBRATION_ROUNDS:
+    rounds, settled, history = 0, False, []
+    while not (args.step and args.free_volume) and rounds < args.rounds:
         rounds += 1
         result, _, b = spot_run(f"spot_calibration{rounds}", step, free_volume, 2)
         b_p = result.tracers["b_p"]
+        history.append((step, free_volume, b, b_p))
         settled = (abs(b / b_dem - 1) < CALIBRATION_TOLERANCE
                    and abs(b_p / b_p_dem - 1) < CALIBRATION_TOLERANCE)
         if settled:
             break
+        if args.calibration == "regression" and len(history) >= 3 and not (
+                args.step or args.free_volume):
+            step, free_volume = regression_update(history, b_dem, b_p_dem)
+            continue
         if not args.step:
             step *= b_dem / b
         if not args.free_volume:
@@ -238,6 +278,7 @@ def main(argv=None):
     lines.append(f"calibration: L = {step:.4g} d"
                  + (" (given with --step)" if args.step else " on the grains' u_z width")
                  + (" (the pours' means)" if args.calibrate_on_pours else "")
+                 + (" (regression updates)" if args.calibration == "regression" else "")
                  + f", V_s = {free_volume:.4g} d^3"
                  + (" (given with --free-volume)" if args.free_volume else " on b_p")
                  + outcome)
