@@ -41,7 +41,6 @@ SEED = 1
 DRAIN_FRACTION = 0.25
 SAMPLE_INTERVAL = 0.5
 STORE_EVERY = 2
-RUN_COMMAND = "python docs/scripts/dem_validation.py --run benchmarks/reference/silo3d_dem.h5"
 
 
 def make_reference(path, backup, seed=SEED):
